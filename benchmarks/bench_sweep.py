@@ -78,7 +78,7 @@ def main():
         kernel_sweep = sweep.Sweep(config, threads=args.workers)  # builds + compiles (cached on disk)
         build = time.perf_counter() - t0
         kernel = kernel_sweep.kernel
-        P = kernel_sweep.params(config.sections["sweep"].plan.rows(0, kernel.capacity))
+        P = kernel_sweep.params(sweep.section(config).plan.rows(0, kernel.capacity))
         kernel(P)
         reps = max(1, 2000 // kernel.capacity)
         t0 = time.perf_counter()
@@ -92,7 +92,7 @@ def main():
         total = time.perf_counter() - t0
         frame = result.frame
 
-        spec = config.sections["sweep"]
+        spec = sweep.section(config)
         rows = spec.plan.rows(0, args.scipy_runs)
         t = config.simulation(compile=False).t
         with warnings.catch_warnings():

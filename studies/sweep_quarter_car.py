@@ -60,7 +60,7 @@ def main():
     frame["regime"] = np.where(z < 1, "underdamped", "overdamped")
     io.write_csv(frame, OUT / "study.csv")
 
-    spec = config.sections["sweep"]
+    spec = sweep.section(config)
     K = spec.variables[0].values
     C = spec.variables[1].values
     shape = (len(K), len(C))

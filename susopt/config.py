@@ -1,20 +1,16 @@
 """TOML configs: loading, validation with one-line errors, typed objects.
 
-Every problem is a :class:`ConfigError` whose message names the file, the key
-path and what is wrong, e.g.
-``configs/qc.toml: model.params.dampng: unknown key (did you mean `damping`?)``.
-The CLI prints it on one line and exits 2.
-
-Sections other than model, road/forcing, simulation and metrics
-(``[tune]``, ``[sweep]``, ``[controllers]``, …) are read by the modules that
-use them, through the same :class:`Table` reader, when the config is loaded:
-``SECTIONS`` maps each to its parser ``parse(table, config)``.
+:func:`load` reads the tables every command shares — ``name``, ``[model]``,
+``[road]`` (or ``[forcing]`` for the sdof model), ``[simulation]``,
+``[metrics]`` — through the :mod:`susopt.schema` reader and returns a
+:class:`Config`. The tables of the jobs (``[tune]``, ``[sweep]``,
+``[controllers]``, ``[identify]``) are parsed by the job that uses them
+(:meth:`Config.section`): this module imports no job module, so data flows
+one way (config -> model -> rollout -> job -> result -> files).
 """
 
 from __future__ import annotations
 
-import difflib
-import importlib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -23,138 +19,29 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import roads
+from . import budget, roads
 from .errors import ConfigError
 from .integrate import METHODS, stability_limit
 from .models import REGISTRY, Model, build
+from .schema import REQUIRED, Key, Table, finite_range, hint, positive, register
 
-SECTIONS = {
-    "controllers": "susopt.control",
-    "tune": "susopt.tuning",
-    "sweep": "susopt.sweep",
-}
-"""Top-level tables read by other modules: name -> module with ``parse``, parsed in
-this order (``[tune]`` may name controller parameters, so it comes after ``[controllers]``)."""
+JOB_SECTIONS = ("controllers", "tune", "sweep", "identify")
+"""Top-level tables read by the jobs (names only: their parsers live with the jobs)."""
 
 MIN_SAMPLES_PER_FEATURE = 20
 """A road feature (bump, sine period) must span at least this many steps."""
 
-
-_MISSING = object()
-
-
-def hint(name: str, valid, label: str = "valid") -> str:
-    """" (did you mean `x`?)" for the closest of ``valid``, else the list of them."""
-    valid = list(valid)
-    near = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
-    if near:
-        return f" (did you mean `{near[0]}`?)"
-    return f" ({label}: {', '.join(valid)})" if valid else " (none are valid here)"
-
-
-class Table:
-    """Reader of one TOML table that knows its key path and the keys used.
-
-    ``get`` returns a validated value; ``finish`` rejects the keys nobody
-    asked for, naming the closest valid key.
-    """
-
-    def __init__(self, data: dict, file, path: str = ""):
-        self.data, self.file, self.path = data, file, path
-        self.used: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
-
-    def error(self, name: str, problem: str) -> ConfigError:
-        return ConfigError(self.file, self.key(name) if name else self.path, problem)
-
-    def __contains__(self, name: str) -> bool:
-        return name in self.data
-
-    def get(self, name: str, default: Any = _MISSING, kind: str = "float",
-            choices=None, check: Callable[[Any], str | None] | None = None):
-        """Value of ``name`` as ``kind`` (float, int, str, bool, list[float],
-        list[str], float_or_list), or ``default`` when absent."""
-        self.used.add(name)
-        if name not in self.data:
-            if default is _MISSING:
-                raise self.error(name, "missing (required)")
-            return default
-        value = _coerce(self.data[name], kind)
-        if value is None:
-            raise self.error(name, f"must be {_KIND_TEXT[kind]}, got {_describe(self.data[name])}")
-        if choices is not None and value not in choices:
-            near = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
-            hint = f" (did you mean `{near[0]}`?)" if near else ""
-            raise self.error(name, f"unknown value {value!r}{hint}; expected one of: "
-                             + ", ".join(map(str, choices)))
-        if check is not None:
-            problem = check(value)
-            if problem:
-                raise self.error(name, problem)
-        return value
-
-    def table(self, name: str, required: bool = False) -> "Table | None":
-        """Sub-table ``name`` (an empty one when absent, or None if so asked)."""
-        self.used.add(name)
-        if name not in self.data:
-            if required:
-                raise self.error(name, "missing table (required)")
-            return Table({}, self.file, self.key(name))
-        if not isinstance(self.data[name], dict):
-            raise self.error(name, f"must be a table, got {_describe(self.data[name])}")
-        return Table(self.data[name], self.file, self.key(name))
-
-    def finish(self, allowed=None):
-        """Reject keys that were not read (or not in ``allowed``)."""
-        valid = sorted(self.used if allowed is None else set(allowed) | self.used)
-        for name in self.data:
-            if name not in valid:
-                suffix = hint(name, valid, "valid keys") if valid else " (this table takes no keys)"
-                raise self.error(name, f"unknown key{suffix}")
-
-
-_KIND_TEXT = {
-    "float": "a finite number", "int": "an integer", "str": "a string", "bool": "true or false",
-    "list[float]": "a list of finite numbers", "list[str]": "a list of strings",
-    "float_or_list": "a finite number or a list of finite numbers",
-}
-
-
-def _describe(value) -> str:
-    return f"{type(value).__name__} {value!r}" if not isinstance(value, dict) else "a table"
-
-
-def _coerce(value, kind):
-    """Value converted to ``kind``, or None when it does not fit."""
-    is_num = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if kind == "float":
-        return float(value) if is_num and math.isfinite(value) else None
-    if kind == "int":
-        return value if isinstance(value, int) and not isinstance(value, bool) else None
-    if kind == "str":
-        return value if isinstance(value, str) else None
-    if kind == "bool":
-        return value if isinstance(value, bool) else None
-    if kind == "list[float]":
-        if isinstance(value, list) and value and all(_coerce(v, "float") is not None for v in value):
-            return [float(v) for v in value]
-        return None
-    if kind == "list[str]":
-        return list(value) if isinstance(value, list) and all(isinstance(v, str) for v in value) else None
-    if kind == "float_or_list":
-        return _coerce(value, "float") if not isinstance(value, list) else _coerce(value, "list[float]")
-    raise ValueError(kind)
-
-
-def positive(value) -> str | None:
-    return None if value > 0 else f"must be > 0, got {value!r}"
-
-
-def nonnegative(value) -> str | None:
-    return None if value >= 0 else f"must be >= 0, got {value!r}"
-
+SIMULATION = register(
+    "simulation", "The time grid of every run.",
+    Key("t_end", default=5.0, unit="s", doc="simulated time", check=positive),
+    Key("dt", default=1e-3, unit="s", doc="fixed step of the integrator", check=positive),
+    Key("method", "str", "rk4", doc="integrator", choices=METHODS))
+METRICS = register(
+    "metrics", "Options of the metric definitions.",
+    Key("band", default=0.02, doc="settling band as a fraction of the reference amplitude A",
+        check=lambda v: None if 0 < v < 1 else f"must be between 0 and 1 (a fraction), got {v!r}"))
+TOP = register("", "Top level of a config file.",
+               Key("name", "str", None, doc="label of the run in titles and outputs (default: the file stem)"))
 
 @dataclass
 class Config:
@@ -173,9 +60,23 @@ class Config:
     band: float = 0.02
     sections: dict[str, Any] = field(default_factory=dict)
 
+    tables: dict[str, dict] = field(default_factory=dict)
+
     @property
     def stem(self) -> str:
         return self.path.stem
+
+    def section(self, name: str, parse: Callable[[Table, "Config"], Any], required: str | None = None):
+        """The ``[name]`` table parsed by ``parse(table, config)`` (once; cached in
+        ``sections``), or None when the file has no such table. ``required``:
+        the command that needs it (then a missing table is an error)."""
+        if name not in self.sections:
+            if name not in self.tables:
+                if required:
+                    raise ConfigError(self.path, name, f"missing table (required by {required})")
+                return None
+            self.sections[name] = parse(Table(self.tables[name], self.path, name), self)
+        return self.sections[name]
 
     def simulation(self, method: str | None = None, dt: float | None = None, compile: bool = True):
         """The :class:`susopt.simulate.Simulation` this config describes."""
@@ -184,56 +85,62 @@ class Config:
                           method or self.method, compile=compile)
 
 
-def load(path) -> Config:
-    """Read and validate the TOML file ``path``; raise :class:`ConfigError`."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(path, "", "no such file" if not path.exists() else "not a file")
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, "", f"TOML syntax error: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(path, "", f"cannot read: {exc}") from None
-
+def load(source) -> Config:
+    """Read and validate a config: a TOML file path, a dict of the same tables
+    (its ``path`` is ``<dict>``), or a :class:`Config` (returned as is).
+    Raises :class:`ConfigError` with a one-line message."""
+    if isinstance(source, Config):
+        return source
+    if isinstance(source, dict):
+        path, data = Path("<dict>"), source
+    else:
+        path = Path(source)
+        data = _read(path)
     top = Table(data, path)
     name = top.get("name", path.stem, "str")
     model_table = top.table("model", required=True)
     model, params = _model(model_table)
 
     sim = top.table("simulation")
-    t_end = sim.get("t_end", 5.0, check=positive)
-    dt = sim.get("dt", 1e-3, check=positive)
+    t_end, dt, method = (SIMULATION.key(k).read(sim) for k in ("t_end", "dt", "method"))
+    sim.finish()
     if t_end <= dt:
         raise sim.error("t_end", f"must be greater than dt = {dt!r} s, got {t_end!r}")
-    method = sim.get("method", "rk4", "str", choices=METHODS)
-    sim.finish()
-    band = top.table("metrics").get("band", 0.02, check=lambda v: None if 0 < v < 1 else
-                                    f"must be between 0 and 1 (a fraction), got {v!r}")
-    top.table("metrics").finish(["band"])
+    budget.check_steps(t_end, dt, path)
+    band = METRICS.read(top.table("metrics"))["band"]
 
     if model.kind == "sdof":
         if "road" in data:
             raise top.error("road", "the sdof model takes [forcing] (a force in N), not [road]")
-        excitation = _excitation(top.table("forcing"), vehicle=False)
+        excitation = _excitation(top.table("forcing"), roads.FORCING_SCHEMAS)
     else:
         if "forcing" in data:
             raise top.error("forcing", f"the {model.kind} model takes [road], not [forcing]")
-        excitation = _excitation(top.table("road"), vehicle=True)
+        excitation = _excitation(top.table("road"), roads.ROAD_SCHEMAS)
     if excitation.kind != "none" and excitation.onset >= t_end:  # never seen: a silent zero response
         table = "forcing" if model.kind == "sdof" else "road"
         raise ConfigError(path, f"{table}.start", f"the excitation starts at {excitation.onset:g} s, "
                           f"not before the end of the simulation (t_end = {t_end:g} s)")
 
-    _check_step(path, model, params, excitation, dt, method)
-    config = Config(path, name, model, params, excitation, t_end, dt, method, band)
-    for section, module in SECTIONS.items():
-        if section in data:
-            table = top.table(section)
-            config.sections[section] = importlib.import_module(module).parse(table, config)
-    top.finish(SECTIONS)  # sections absent from this file are still valid names
-    return config
+    check_step(path, model, params, excitation, dt, method)
+    top.finish(JOB_SECTIONS)  # job tables absent from this file are still valid names
+    tables = {k: data[k] for k in JOB_SECTIONS if k in data}
+    for key, value in tables.items():
+        if not isinstance(value, dict):
+            raise top.error(key, f"must be a table, got {type(value).__name__}")
+    return Config(path, name, model, params, excitation, t_end, dt, method, band, tables=tables)
+
+
+def _read(path: Path) -> dict:
+    if not path.is_file():
+        raise ConfigError(path, "", "no such file" if not path.exists() else "not a file")
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, "", f"TOML syntax error: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(path, "", f"cannot read: {exc}") from None
 
 
 def _model(table: Table) -> tuple[Model, dict[str, float]]:
@@ -282,57 +189,29 @@ def _model(table: Table) -> tuple[Model, dict[str, float]]:
     return model, model.param_dict(values)
 
 
-_EXCITATION_KEYS = {
-    "none": (),
-    "step": ("height", "start", "speed"),
-    "bump": ("height", "length", "speed", "start"),
-    "three_bump": ("height", "length", "speed", "start", "gap"),
-    "sine": ("height", "frequency", "start", "speed"),
-}
-_POSITIVE = {"length", "speed", "frequency"}
-
-
-def _excitation(table: Table, vehicle: bool) -> roads.Excitation:
-    kinds = tuple(_EXCITATION_KEYS) if vehicle else ("none", "step", "sine")
-    kind = table.get("kind", "none" if not table.data else _MISSING, "str",
-                     choices=kinds + (("iso8608",) if vehicle else ()))
+def _excitation(table: Table, schemas: dict) -> roads.Excitation:
+    """The ``[road]`` (or ``[forcing]``) table: ``kind`` selects the schema of its other keys."""
+    kind = table.get("kind", "none" if not table.data else REQUIRED, "str", choices=tuple(schemas))
+    values = schemas[kind].read(table, finish=False)
+    table.finish(["kind"])
     if kind == "iso8608":
-        return _iso8608(table)
-    keys = _EXCITATION_KEYS[kind]
-    keys = keys if vehicle else tuple(k for k in keys if k != "speed")  # a force has no speed
-    values = {}
-    for key in keys:
-        name = "amplitude" if (key == "height" and not vehicle) else key
-        check = positive if key in _POSITIVE else (nonnegative if key in ("start", "gap") else None)
-        if name in table:
-            values[key] = table.get(name, check=check)
-    table.finish(["kind"] + [("amplitude" if (k == "height" and not vehicle) else k) for k in keys])
+        return _iso8608(table, values)
+    if "amplitude" in values:  # a force's height
+        values["height"] = values.pop("amplitude")
     return roads.make(kind, **values)
 
 
-def _iso8608(table: Table) -> roads.Iso8608:
-    """``[road] kind = "iso8608"``: class, seed, speed, start and the profile's shape."""
-    values = {
-        "road_class": table.get("class", "C", "str", choices=tuple(roads.ISO8608_CLASSES)),
-        "seed": table.get("seed", 0, "int", check=nonnegative),
-        "tracks_mode": table.get("tracks", "identical", "str", choices=("identical", "independent")),
-    }
-    for key, default, check in (("speed", 10.0, positive), ("start", 0.0, nonnegative),
-                                ("distance", 10000.0, positive), ("min_frequency", 0.011, positive),
-                                ("max_frequency", 10.0, positive), ("waviness", 2.0, positive),
-                                ("fade_in", 5.0, nonnegative)):
-        values[key] = table.get(key, default, check=check)
+def _iso8608(table: Table, values: dict) -> roads.Iso8608:
     if values["min_frequency"] >= values["max_frequency"]:
         raise table.error("min_frequency", f"must be below max_frequency = {values['max_frequency']!r} "
                           f"cycles/m, got {values['min_frequency']!r}")
     if values["distance"] * values["min_frequency"] < 1:
         raise table.error("distance", "must hold at least one wave of min_frequency "
                           f"(>= {1 / values['min_frequency']:g} m), got {values['distance']!r}")
-    table.finish()
-    return roads.Iso8608(**values)
+    return roads.Iso8608(road_class=values.pop("class"), tracks_mode=values.pop("tracks"), **values)
 
 
-def _check_step(path, model: Model, params, excitation, dt: float, method: str):
+def check_step(path, model: Model, params, excitation, dt: float, method: str, key: str = "simulation.dt"):
     """Refuse a dt beyond the method's stability limit or too coarse for the road."""
     eigs = model.eigenvalues(params)
     limit = stability_limit(eigs, method)
@@ -345,11 +224,11 @@ def _check_step(path, model: Model, params, excitation, dt: float, method: str):
         else:
             problem = (f"dt = {dt:g} s is beyond {label}'s stability limit {limit:.4g} s for the "
                        f"model's fastest mode ({abs(fastest) / (2 * np.pi):.3g} Hz); use dt < {limit:.4g} s")
-        raise ConfigError(path, "simulation.dt", problem)
+        raise ConfigError(path, key, problem)
     feature = excitation.feature_time
     if feature is not None and feature / dt < MIN_SAMPLES_PER_FEATURE:
         what = "sine period" if excitation.kind == "sine" else "bump"
-        raise ConfigError(path, "simulation.dt",
+        raise ConfigError(path, key,
                           f"dt = {dt:g} s gives {feature / dt:.3g} samples across the {what} "
                           f"({feature:g} s); at least {MIN_SAMPLES_PER_FEATURE} are needed: use "
                           f"dt <= {feature / MIN_SAMPLES_PER_FEATURE:g} s")

@@ -79,9 +79,12 @@ class Variable:
 
 
 def controllers_of(config) -> list:
-    """The parsed ``[controllers]`` of ``config`` (``susopt.config.load`` parses
-    that table before ``[tune]``)."""
-    return (getattr(config, "sections", None) or {}).get("controllers", [])
+    """The parsed ``[controllers]`` of ``config`` (empty when it has none)."""
+    from .control import parse
+    section = getattr(config, "section", None)
+    if section is None:  # a dict-spec stand-in carrying its controllers
+        return config.sections.get("controllers", [])
+    return section("controllers", parse) or []
 
 
 ALIASES = {"skyhook": {"gain": "sky_gain"}, "groundhook": {"gain": "ground_gain"}}

@@ -1,6 +1,8 @@
-"""Metrics of a trajectory: one definition each (DESIGN.md, "Metrics").
+"""Metrics of a trajectory: one definition each, in one registry.
 
-Every function works on numpy arrays whose last axis is time, so the same
+:data:`REGISTRY` holds every metric (:class:`Metric`: key, role, unit, form,
+definition); every job — single runs, sweeps, the tuner's re-simulation and
+its NLP — computes a metric through its entry. Every function works on numpy arrays whose last axis is time, so the same
 definition serves one simulation and a chunk of a sweep. Displacements are
 measured from static equilibrium; the time grid is the simulation grid.
 """
@@ -8,6 +10,7 @@ measured from static equilibrium; the time grid is the simulation grid.
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -74,21 +77,71 @@ def overshoot(y, final, axis=-1):
         return np.maximum(100.0 * over / np.abs(final), 0.0)
 
 
-ROLE_OF_METRIC = {
-    "peak_displacement": "displacement", "settling_time": "displacement", "overshoot": "displacement",
-    "peak_acceleration": "acceleration", "rms_acceleration": "acceleration",
-    "rms_weighted_acceleration": "acceleration",
-    "seat_peak_acceleration": "seat_acceleration", "seat_rms_acceleration": "seat_acceleration",
-    "seat_rms_weighted_acceleration": "seat_acceleration",
-    "max_suspension_travel": "travel", "max_tire_load_ratio": "tire_load_ratio",
-}
-"""Metric key -> the model role whose outputs it is computed from (in report order)."""
+@dataclass(frozen=True)
+class Metric:
+    """One metric: its key, the model role whose outputs it measures (the
+    worst output of the role is reported), unit, definition text and
+    ``form``, the family of its numpy definition (:func:`evaluate`) and of
+    its exact NLP reformulation (:mod:`susopt.nlp`):
 
-UNITS = {"peak_displacement": "m", "settling_time": "s", "overshoot": "%", "peak_acceleration": "m/s²",
-         "rms_acceleration": "m/s²", "rms_weighted_acceleration": "m/s²", "seat_peak_acceleration": "m/s²",
-         "seat_rms_acceleration": "m/s²", "seat_rms_weighted_acceleration": "m/s²",
-         "max_suspension_travel": "m", "max_tire_load_ratio": "–", "max_force": "N"}
-"""Unit of every metric key (``max_force``: closed loops), for labels."""
+    - ``peak``: max over the samples of abs(y) (NLP: epigraph rows);
+    - ``rms``: sqrt(mean(y²)) (NLP: the mean square, smooth);
+    - ``weighted_rms``: RMS after the ISO 2631-1 Wk filter (NLP: the filter
+      applied to the rollout, then the mean square);
+    - ``settling``: time from the onset to the last band crossing (NLP: the
+      crossing instant on its lobe);
+    - ``overshoot``: step overshoot in % (reported, not tunable).
+    """
+
+    name: str
+    role: str
+    unit: str
+    form: str
+    doc: str
+
+
+FORMS = ("peak", "rms", "weighted_rms", "settling", "overshoot")
+
+REGISTRY: dict[str, Metric] = {}
+"""Metric key -> :class:`Metric`, in report order."""
+
+
+def register(name: str, role: str, unit: str, form: str, doc: str) -> Metric:
+    """Declare a metric (its key is a ``metrics.json`` key and a sweep column)."""
+    if form not in FORMS:
+        raise ValueError(f"unknown metric form {form!r}; expected one of {FORMS}")
+    metric = Metric(name, role, unit, form, doc)
+    REGISTRY[name] = metric
+    return metric
+
+
+for _args in (
+    ("peak_displacement", "displacement", "m", "peak",
+     "max over the samples of abs(primary displacement): sdof displacement, body heave at the centre of gravity"),
+    ("settling_time", "displacement", "s", "settling",
+     "time from the excitation onset to the last instant abs(y − y_final) > band · A, linearly interpolated "
+     "between samples (A: step/bump height or abs(initial displacement)); NaN when still outside at the end"),
+    ("overshoot", "displacement", "%", "overshoot", "step inputs: 100 · (max y − y_final) / abs(y_final)"),
+    ("peak_acceleration", "acceleration", "m/s²", "peak", "max abs(body vertical acceleration)"),
+    ("rms_acceleration", "acceleration", "m/s²", "rms", "RMS of the body vertical acceleration over the horizon"),
+    ("rms_weighted_acceleration", "acceleration", "m/s²", "weighted_rms",
+     "RMS of the body acceleration after the ISO 2631-1 Wk frequency weighting"),
+    ("seat_peak_acceleration", "seat_acceleration", "m/s²", "peak", "max abs(seat vertical acceleration)"),
+    ("seat_rms_acceleration", "seat_acceleration", "m/s²", "rms", "RMS of the seat vertical acceleration"),
+    ("seat_rms_weighted_acceleration", "seat_acceleration", "m/s²", "weighted_rms",
+     "RMS of the seat acceleration after the ISO 2631-1 Wk weighting"),
+    ("max_suspension_travel", "travel", "m", "peak", "max abs(suspension deflection), over all corners"),
+    ("max_tire_load_ratio", "tire_load_ratio", "–", "peak",
+     "max abs(dynamic tyre force) / static wheel load, over all wheels (> 1: the wheel would lift off)"),
+    ("max_force", "force", "N", "peak", "closed loops: max abs(actuator force), over all actuators"),
+):
+    register(*_args)
+
+
+def unit(name: str) -> str:
+    """Unit of the metric ``name`` ("" for a name that is not a registered metric)."""
+    metric = REGISTRY.get(name)
+    return metric.unit if metric else ""
 
 
 def available(model, excitation_kind: str) -> list[str]:
@@ -97,14 +150,28 @@ def available(model, excitation_kind: str) -> list[str]:
     ``settling_time`` for all but stationary random roads, and only the
     metrics whose role the model has."""
     keys = []
-    for key, role in ROLE_OF_METRIC.items():
-        if role not in model.roles:
+    for key, metric in REGISTRY.items():
+        if metric.role not in model.roles:
             continue
-        if (key == "overshoot" and excitation_kind != "step") or (
-                key == "settling_time" and excitation_kind in STATIONARY):
+        if (metric.form == "overshoot" and excitation_kind != "step") or (
+                metric.form == "settling" and excitation_kind in STATIONARY):
             continue
         keys.append(key)
     return keys
+
+
+def _value(metric: Metric, y, t, dt, final, amplitude, onset, band):
+    """The metric of the outputs ``y`` (n_outputs, ..., n_t): the worst output."""
+    if metric.form == "settling":
+        ts = settling_time(t, y, final, amplitude, onset, band)
+        return np.where(np.isnan(ts).any(axis=0), np.nan, np.max(ts, axis=0))
+    if metric.form == "overshoot":
+        return np.max(overshoot(y, final), axis=0)
+    if metric.form == "weighted_rms":
+        return np.max(comfort.weighted_rms(y, dt), axis=0)
+    if metric.form == "rms":
+        return np.max(rms(y), axis=0)
+    return np.max(peak(y), axis=0)
 
 
 def evaluate(keys, series: dict, t, final, amplitude, onset: float = 0.0, band: float = BAND) -> dict:
@@ -117,39 +184,32 @@ def evaluate(keys, series: dict, t, final, amplitude, onset: float = 0.0, band: 
     Returns key -> array of the batch shape ``...``.
     """
     dt = float(t[1] - t[0])
-    out = {}
-    for key in keys:
-        y = np.asarray(series[ROLE_OF_METRIC[key]])
-        if key == "settling_time":
-            ts = settling_time(t, y, final, amplitude, onset, band)
-            value = np.where(np.isnan(ts).any(axis=0), np.nan, np.max(ts, axis=0))
-        elif key == "overshoot":
-            value = np.max(overshoot(y, final), axis=0)
-        elif key.endswith("rms_weighted_acceleration"):
-            value = np.max(comfort.weighted_rms(y, dt), axis=0)
-        elif key.endswith("rms_acceleration"):
-            value = np.max(rms(y), axis=0)
-        else:
-            value = np.max(peak(y), axis=0)
-        out[key] = value
-    return out
+    return {key: _value(REGISTRY[key], np.asarray(series[REGISTRY[key].role]), t, dt, final, amplitude,
+                        onset, band) for key in keys}
 
 
 def summary(trajectory, band: float = BAND) -> dict:
-    """The DESIGN.md metrics of a :class:`susopt.simulate.Trajectory`.
+    """The metrics of a :class:`susopt.simulate.Trajectory`.
 
     The keys are :func:`available` for the model and excitation; values are
-    :func:`evaluate` of the trajectory's outputs. ``rms_weighted_acceleration``
-    (and ``seat_…``) is the RMS after the ISO 2631-1 Wk weighting
-    (:func:`susopt.comfort.weighted_rms`). A NaN settling time (still outside
-    the band at the end) raises a warning.
+    :func:`evaluate` of the trajectory's outputs. A NaN settling time (still
+    outside the band at the end) raises a warning.
     """
     ctx, model = trajectory.context, trajectory.model
     keys = available(model, ctx.kind)
-    series = {role: trajectory.output(model.roles[role]) for role in {ROLE_OF_METRIC[k] for k in keys}}
+    series = {role: trajectory.output(model.roles[role]) for role in {REGISTRY[k].role for k in keys}}
     values = evaluate(keys, series, trajectory.t, ctx.final, ctx.amplitude, ctx.onset, band)
     out = {key: float(value) for key, value in values.items()}
     if np.isnan(out.get("settling_time", 0.0)):
         warnings.warn("settling_time: the response is still outside the band at the end of the "
                       "horizon", stacklevel=2)
     return out
+
+
+def measure(trajectory, key: str, band: float = BAND) -> float:
+    """One metric of a trajectory, by the same definition as :func:`summary`."""
+    ctx, metric = trajectory.context, REGISTRY[key]
+    y = trajectory.output(trajectory.model.roles[metric.role]).reshape(len(trajectory.model.roles[metric.role]), -1)
+    return float(_value(metric, y, trajectory.t, trajectory.simulation.dt, ctx.final, ctx.amplitude,
+                        ctx.onset, band))
+

@@ -50,7 +50,7 @@ import pandas as pd
 
 from . import io
 from . import metrics as _metrics
-from .config import Table, hint
+from .schema import Table, hint
 from .batch import LANE_BUDGET, MAX_LANES, Contexts, Kernel
 from .sampling import (METHODS, Grid, LatinHypercube, OneAtATime, Plan, SobolPlan, Variable,
                        sobol_indices)
@@ -98,6 +98,11 @@ def available_metrics(model, excitation) -> list[str]:
     return _metrics.available(model, excitation.kind)
 
 
+def section(config) -> SweepSpec:
+    """The parsed ``[sweep]`` table of ``config`` (required)."""
+    return config.section("sweep", parse, "susopt sweep")
+
+
 def parse(table: Table, config) -> SweepSpec:
     """Validate the [sweep] table (see README: method, metrics, variables,
     chunk, samples, seed, best, sensitivity_step)."""
@@ -111,7 +116,7 @@ def parse(table: Table, config) -> SweepSpec:
         if name not in available:
             near = difflib.get_close_matches(name, available, n=1)
             why = (f"not available for the {model.kind} model with a {config.excitation.kind} excitation"
-                   if name in _metrics.ROLE_OF_METRIC else "unknown metric")
+                   if name in _metrics.REGISTRY else "unknown metric")
             suggestion = f" (did you mean `{near[0]}`?)" if near and near[0] != name else ""
             raise table.error("metrics", f"{why}: {name!r}{suggestion}; available: {', '.join(available)}")
     ranged = method in ("lhs", "sobol")
@@ -189,11 +194,11 @@ class Sweep:
 
     def __init__(self, config, threads: int | None = None, spec: SweepSpec | None = None):
         self.config = config
-        self.spec = spec or config.sections["sweep"]
+        self.spec = spec or section(config)
         model = config.model
         self.simulation = sim = config.simulation(compile=False)
         self.t, self.dt = sim.t, sim.dt
-        roles = [_metrics.ROLE_OF_METRIC[m] for m in self.spec.metrics]
+        roles = [_metrics.REGISTRY[m].role for m in self.spec.metrics]
         self.role_outputs = {r: model.roles[r] for r in dict.fromkeys(["displacement", *roles])}
         outputs = list(dict.fromkeys(n for names in self.role_outputs.values() for n in names))
         self.outputs = outputs
@@ -435,7 +440,7 @@ def _dask_chunk(text: str, name: str, digest: str, start: int, stop: int) -> np.
                 path = Path(tmp, name)
                 path.write_text(text)
                 config = load(path)
-            got = config_hash(config, config.sections["sweep"])
+            got = config_hash(config, section(config))
             if got != digest:
                 raise RuntimeError(f"worker's susopt computes config hash {got}, client {digest}: "
                                    "install the same susopt version on the workers")
@@ -454,7 +459,7 @@ def run(config, out=None, workers: int | None = None, scheduler: str | None = No
     """
     from . import sweep_plots
 
-    spec: SweepSpec = config.sections["sweep"]
+    spec: SweepSpec = section(config)
     out = Path(out) if out is not None else Path("results") / config.stem
     out.mkdir(parents=True, exist_ok=True)
     plan, digest = spec.plan, config_hash(config, spec)
@@ -626,13 +631,12 @@ def sobol_table(values: np.ndarray, spec: SweepSpec) -> pd.DataFrame:
 def cli(config, out, args) -> int:
     """``susopt sweep``: sweep.csv, sensitivity.csv (sobol.csv), sweep.json and plots in ``out``."""
     from .errors import ConfigError
-    if "sweep" not in config.sections:
-        raise ConfigError(config.path, "sweep", "missing table (required by `susopt sweep`)")
+    section(config)
     if args.workers is not None and args.workers < 1:
         raise ConfigError(config.path, "", f"--workers must be >= 1, got {args.workers}")
     result = run(config, out, workers=args.workers, scheduler=args.scheduler)
     if result.best:
-        spec = config.sections["sweep"]
+        spec = section(config)
         text = ", ".join(f"{k} = {result.best[k]:.6g}" for k in [v.name for v in spec.variables])
         print(f"best {spec.best} = {result.best[spec.best]:.6g} at {text}")
     print(f"{result.points} designs ({result.computed} computed, {result.resumed_chunks} chunk(s) resumed) "

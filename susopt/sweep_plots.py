@@ -30,9 +30,9 @@ _SCALE = {"m": ("mm", 1e3)}
 
 
 def _metric_axis(metric: str):
-    """(label, scale) of a metric: unit from ``susopt.metrics.UNITS``, metres shown in mm."""
-    from .metrics import UNITS
-    unit = UNITS.get(metric, "")
+    """(label, scale) of a metric: unit from the metric registry, metres shown in mm."""
+    from .metrics import unit as metric_unit
+    unit = metric_unit(metric)
     shown, scale = _SCALE.get(unit, (unit, 1.0))
     return f"{metric.replace('_', ' ')} ({shown})", scale
 

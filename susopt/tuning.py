@@ -32,7 +32,7 @@ import numpy as np
 
 from . import metrics as _metrics
 from . import nlp as _nlp
-from .config import hint
+from .schema import hint
 from .errors import ConfigError, SolverError
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Nelder_Mead_Converged")
@@ -63,6 +63,11 @@ class Spec:
     controller_variables: dict = field(default_factory=dict)
     max_evaluations: int = 60
 
+
+
+def section(config) -> Spec:
+    """The parsed ``[tune]`` table of ``config`` (required)."""
+    return config.section("tune", parse, "susopt tune")
 
 
 def parse(table, config) -> Spec:
@@ -460,10 +465,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
         simulation = simulation or config.simulation()
         params = config.params if params is None else params
         band = config.band if band is None else band
-        spec = spec if spec is not None else config.sections.get("tune")
+        spec = spec if spec is not None else section(config)
         file = config.path
-        if spec is None:
-            raise ConfigError(file, "tune", "missing table (required by susopt tune)")
     else:
         file = "<api>"
         band = 0.02 if band is None else band
@@ -472,7 +475,7 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                                  "excitation": simulation.excitation, "dt": simulation.dt,
                                  "t_end": simulation.t[-1], "path": getattr(config, "path", file),
                                  "sections": {"controllers": controllers if controllers is not None else
-                                              getattr(config, "sections", {}).get("controllers", [])}})()
+                                              (_controllers_of(config) if config is not None else [])}})()
         spec = parse(Table(spec, file, "tune"), shim)
     if spec.controller:
         from . import control_tuning
@@ -541,6 +544,11 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                 **(_controller_summary(problem, records) if spec.controller else {})},
         constraints=constraints, starts=records, pareto=pareto,
         trajectories={"baseline": base_traj, "tuned": tuned_traj})
+
+
+def _controllers_of(config):
+    from .control_tuning import controllers_of
+    return controllers_of(config)
 
 
 def _controller_summary(problem, records) -> dict:
@@ -613,7 +621,7 @@ def cli(config, out, args) -> int:
                        tuned.drop(columns="t").add_prefix("tuned_")], axis=1)
     io.write_csv(frame, out / "trajectory.csv")
     title = ", ".join(f"{k} = {v:.5g} {_unit(config, k)}".rstrip() for k, v in result.variables.items())
-    spec = config.sections["tune"]
+    spec = section(config)
     if spec.controller:  # closed loop: with the actuator force
         from .control_tuning import comparison_figure, controllers_of
         ctrl = next(c for c in controllers_of(config) if c.name == spec.controller)
@@ -622,9 +630,9 @@ def cli(config, out, args) -> int:
         figure = plots.response(result.trajectories, title=f"tuned: {title}")
     io.save_figure(figure, out / "comparison.png")
     if result.pareto:
-        metric = config.sections["tune"].pareto[0]
+        metric = spec.pareto[0]
         io.write_csv(pd.DataFrame(result.pareto), out / "pareto.csv")
-        io.save_figure(_pareto_figure(result.pareto, metric, config.sections["tune"].objective),
+        io.save_figure(_pareto_figure(result.pareto, metric, spec.objective),
                        out / "pareto.png")
     if not result.feasible:
         broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
@@ -648,11 +656,11 @@ def _pareto_figure(front, metric, objective):
     x = [p[metric] for p in front]
     if len(objective) == 1:
         (name,) = objective
-        y, label = [p[name] for p in front], f"{pretty(name)} [{_metrics.UNITS[name]}]"
+        y, label = [p[name] for p in front], f"{pretty(name)} [{_metrics.unit(name)}]"
     else:
         y, label = [p["objective"] for p in front], "objective: weighted sum of metric / baseline [–]"
     ax.plot(x, y, "o-", lw=1.4)
-    ax.set_xlabel(f"{pretty(metric)} [{_metrics.UNITS[metric]}]")
+    ax.set_xlabel(f"{pretty(metric)} [{_metrics.unit(metric)}]")
     ax.set_ylabel(label)
     ax.set_title("Pareto front (ε-constraint)")
     ax.grid(True, alpha=0.3)

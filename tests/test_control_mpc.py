@@ -90,7 +90,7 @@ def test_preview_bounds_use_the_discretised_road():
 
 def test_config_mpc_with_preview_meets_the_targets():
     config = susopt.load("configs/control_quarter_car.toml")
-    by_name = {c.name: c for c in config.sections["controllers"]}
+    by_name = {c.name: c for c in susopt.control.section(config)}
     sim = config.simulation(compile=False)
     passive = ClosedLoop(by_name["passive"], sim, config.params, compile=False).run().metrics()
     mpc = by_name["mpc"]

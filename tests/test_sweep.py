@@ -90,7 +90,7 @@ def assert_same(values, ref, tol=1e-12):
 def test_quarter_car_values_equal_single_simulations(write_toml, road):
     text = QC.format(road=road, t_end=3.0) + sweep_table("lhs", QC_VARS, "samples = 150\nseed = 3")
     config = load(write_toml(text))
-    spec = config.sections["sweep"]
+    spec = S.section(config)
     assert spec.metrics == S.available_metrics(config.model, config.excitation)
     rows = spec.plan.rows(0, spec.plan.size)
     values = S.Sweep(config, threads=2).evaluate(rows)
@@ -102,7 +102,7 @@ def test_sdof_two_axes_step_values_equal_single_simulations(write_toml):
     variables = ('damping_x = { values = [0.5, 2.0, 6.0, 11.0, 25.0] }\n'
                  'stiffness_y = { min = 10.0, max = 60.0, points = 7, spacing = "log" }\n')
     config = load(write_toml(SDOF_STEP + sweep_table("grid", variables)))
-    spec = config.sections["sweep"]
+    spec = S.section(config)
     assert "overshoot" in spec.metrics
     rows = spec.plan.rows(0, spec.plan.size)
     values = S.Sweep(config, threads=1).evaluate(rows)
@@ -127,7 +127,7 @@ def test_sdof_free_response_values(write_toml, method):
     stiffness = {{ values = [5.0, 20.0, 80.0] }}
     """
     config = load(write_toml(text))
-    spec = config.sections["sweep"]
+    spec = S.section(config)
     rows = spec.plan.rows(0, spec.plan.size)
     values = S.Sweep(config, threads=2).evaluate(rows)
     assert_same(values, reference(config, rows, spec.plan.names, spec.metrics))
@@ -151,15 +151,15 @@ def test_horizon_not_a_multiple_of_the_block(write_toml):
     config = load(write_toml(text))
     sweep = S.Sweep(config, threads=1)
     assert sweep.kernel.n_steps == 2003 and sweep.kernel.remainder == 3
-    rows = config.sections["sweep"].plan.rows(0, 3)
-    assert_same(sweep.evaluate(rows), reference(config, rows, ["damping"], config.sections["sweep"].metrics))
+    rows = S.section(config).plan.rows(0, 3)
+    assert_same(sweep.evaluate(rows), reference(config, rows, ["damping"], S.section(config).metrics))
 
 
 def test_batched_context_equals_simulation_context(write_toml):
     config = load(write_toml(SDOF_STEP + sweep_table("lhs", "damping_y = { min = 1.0, max = 9.0 }\n"
                                                      "stiffness_x = { min = 5.0, max = 50.0 }", "samples = 20")))
     sweep = S.Sweep(config, threads=1)
-    rows = config.sections["sweep"].plan.rows(0, 20)
+    rows = S.section(config).plan.rows(0, 20)
     P = sweep.params(np.vstack([rows, np.repeat(rows[-1:], sweep.capacity - 20, axis=0)]))
     final, amplitude = sweep.contexts(P)
     sim = config.simulation(compile=False)
@@ -207,7 +207,7 @@ def test_bad_sweep_tables_name_the_key(write_toml, case, variables, extra, key, 
     method = "" if "method" in extra else 'method = "lhs"\n'
     text = QC.format(road="bump", t_end=1.0) + f"\n[sweep]\n{method}{extra}\n[sweep.variables]\n{variables}\n"
     with pytest.raises(ConfigError) as err:
-        load(write_toml(text))
+        S.section(load(write_toml(text)))
     assert err.value.key == key and fragment in err.value.problem, str(err.value)
 
 
@@ -231,7 +231,7 @@ def test_cli_workers_and_outputs(write_toml, run_cli, tmp_path):
     assert "sweep.parts" not in files and "best peak_displacement" in out and "designs/s" in err
     frame = pd.read_csv(tmp_path / "out" / "sweep.csv")
     config = load(path)
-    spec = config.sections["sweep"]
+    spec = S.section(config)
     assert list(frame.columns) == spec.plan.names + spec.metrics and len(frame) == 45
     np.testing.assert_array_equal(frame[spec.plan.names].to_numpy(), spec.plan.rows(0, 45))
     (tmp_path / "out" / "sweep.json").unlink()  # force a full recomputation
@@ -284,7 +284,7 @@ def test_interrupted_sweep_resumes_every_point_once(write_toml, tmp_path, sig):
     result = S.run(load(path), out, workers=2, progress=False)
     assert result.resumed_chunks >= finished - 1 and result.computed == 12000 - 256 * result.resumed_chunks
     frame = result.frame
-    spec = load(path).sections["sweep"]
+    spec = S.section(load(path))
     np.testing.assert_array_equal(frame[spec.plan.names].to_numpy(), spec.plan.rows(0, 12000))
     rows = [0, 5000, 11999]
     assert_same(frame[spec.metrics].to_numpy()[rows], reference(load(path), spec.plan.rows(0, 12000)[rows],
@@ -372,7 +372,7 @@ def test_large_sweeps_plot_a_subsample_but_find_the_true_best(write_toml, tmp_pa
     config = load(write_toml(QC.format(road="bump", t_end=1.0) + sweep_table("grid", GRID, "chunk = 8")))
     full = S.run(config, tmp_path / "full", workers=1, progress=False)
     monkeypatch.setattr(S, "PLOT_ROWS", 12)
-    keep, axes = S._plot_rows(config.sections["sweep"], 45)
+    keep, axes = S._plot_rows(S.section(config), 45)
     assert len(keep) == 9 and [len(a) for a in axes] == [3, 3]  # strides 3 and 2 of the 9 x 5 grid
     small = S.run(config, tmp_path / "small", workers=1, progress=False)
     np.testing.assert_equal(small.best, full.best)
@@ -405,5 +405,5 @@ def test_parameters_that_move_the_road_input_are_refused(write_toml):
     text = (Path(__file__).resolve().parents[1] / "configs" / "half_car.toml").read_text()
     text += sweep_table("lhs", "front_axle_distance = { min = 1.0, max = 1.4 }", "samples = 4")
     with pytest.raises(ConfigError) as err:
-        load(write_toml(text))
+        S.section(load(write_toml(text)))
     assert err.value.key == "sweep.variables.front_axle_distance" and "road input" in err.value.problem

@@ -79,8 +79,8 @@ def _feasible_peak(limits):
 def test_closed_loop_sensitivities_match_finite_differences(config, plain):
     """The NLP's outputs and their first/second derivatives in the gain equal
     the plain closed loop and its central differences."""
-    spec = config.sections["tune"]
-    ctrl = next(c for c in config.sections["controllers"] if c.name == "skyhook")
+    spec = tuning.section(config)
+    ctrl = next(c for c in susopt.control.section(config) if c.name == "skyhook")
     from susopt.control_tuning import Problem
     problem = Problem(config.simulation(compile=False), config.params, spec, config.band, "t", ctrl)
     base, traj = problem.evaluate(problem.params, full=True)
@@ -143,7 +143,7 @@ def test_cli_tunes_skyhook_gain_no_worse_than_grid(tmp_path, plain, capsys):
 def test_interior_optimum_of_weighted_objective(config, plain):
     """Peak + settling time (each / baseline): an interior optimum (the
     stiffer skyhook creeps back slower); no worse than the grid."""
-    spec = dataclasses.replace(config.sections["tune"], objective={"peak_displacement": 1.0, "settling_time": 1.0},
+    spec = dataclasses.replace(tuning.section(config), objective={"peak_displacement": 1.0, "settling_time": 1.0},
                                constraints={}, starts=1, samples=25)
     result = tuning.tune(config, spec=spec)
     base = plain(3000.0)
@@ -158,7 +158,7 @@ def test_interior_optimum_of_weighted_objective(config, plain):
 
 
 def test_force_limit_constraint_feasible_on_resimulation(config, plain):
-    spec = dataclasses.replace(config.sections["tune"], constraints={"max_force": 800.0}, starts=1, samples=25)
+    spec = dataclasses.replace(tuning.section(config), constraints={"max_force": 800.0}, starts=1, samples=25)
     result = tuning.tune(config, spec=spec)
     again = plain(result.variables[GAIN])
     assert result.feasible and result.status == "optimal"
@@ -186,14 +186,14 @@ def test_mpc_weights_outer_loop_improves():
     those of an MPC built from scratch with the tuned weights."""
     config = susopt.load("configs/tune_mpc.toml")
     result = tuning.tune(config)
-    spec = config.sections["tune"]
+    spec = tuning.section(config)
     assert result.solver["name"] == "nelder-mead"
     assert result.objective["tuned"] < 0.9 * result.objective["baseline"]
     assert 0 < result.solver["evaluations"] <= spec.max_evaluations * spec.starts
     assert all(0 < s["evaluations"] <= spec.max_evaluations for s in result.starts)
     assert result.solver["closed_loop_runs"] >= result.solver["evaluations"] + spec.samples
     assert result.feasible
-    weights = {**config.sections["controllers"][0].weights,
+    weights = {**susopt.control.section(config)[0].weights,
                **{k.rsplit(".", 1)[1]: v for k, v in result.variables.items()}}
     mpc = MPC(dt=0.01, horizon=15, weights=weights, force_limit=2500.0, travel_limit=0.08)
     run = ClosedLoop(mpc, config.simulation(compile=False), config.params).run()
@@ -208,8 +208,8 @@ def test_mpc_weights_outer_loop_improves():
 def test_mpc_qp_rebuilt_only_when_weights_change():
     config = susopt.load("configs/tune_mpc.toml")
     from susopt.control_tuning import Problem
-    ctrl = config.sections["controllers"][0]
-    problem = Problem(config.simulation(compile=False), config.params, config.sections["tune"], config.band,
+    ctrl = susopt.control.section(config)[0]
+    problem = Problem(config.simulation(compile=False), config.params, tuning.section(config), config.band,
                       "t", ctrl)
     tuned = problem.controller  # a copy: the config's controller keeps its weights
     first = tuned.solver

@@ -65,6 +65,11 @@ def _fraction(v):
     return None if 0 <= v <= 1 else f"must be between 0 and 1, got {v!r}"
 
 
+def section(config) -> list[Controller]:
+    """The parsed ``[controllers]`` table of ``config`` (required)."""
+    return config.section("controllers", parse, "susopt control")
+
+
 def parse(table, config) -> list[Controller]:
     """Controllers of the ``[controllers]`` table, in file order (unbound)."""
     model = config.model
@@ -175,9 +180,7 @@ def _controller(parent, name, config, shared) -> Controller:
 # -- running -------------------------------------------------------------------------
 def run(config, controllers=None) -> list[Result]:
     """Run every controller (default: the config's) on the config's road."""
-    controllers = controllers if controllers is not None else config.sections.get("controllers")
-    if not controllers:
-        raise ConfigError(config.path, "controllers", "missing table (required by `susopt control`)")
+    controllers = controllers if controllers is not None else section(config)
     sim = config.simulation(compile=False)
     return [ClosedLoop(c, sim, config.params).run() for c in controllers]
 
@@ -242,7 +245,7 @@ def comparison_figure(results, config):
         axes[4].plot(tr.t, r.forces[np.argmax(np.abs(r.forces).max(axis=1))], label=r.controller.name, lw=1.2)
     axes[4].set_ylabel("actuator force (N)")
     axes[4].set_xlabel("time (s)")
-    for c in config.sections.get("controllers", []):
+    for c in config.section("controllers", parse) or []:
         if getattr(c, "limits", None) and "suspension_travel" in c.limits:
             for s in (1, -1):
                 axes[3].axhline(s * 1e3 * c.limits["suspension_travel"], color="grey", ls="--", lw=0.8)

@@ -25,6 +25,10 @@ import numpy as np
 GRAVITY = 9.81
 """Gravitational acceleration used for static wheel loads, m/s^2."""
 
+PLAUSIBLE = {"kg": 1e6, "N/m": 1e10, "N s/m": 1e8, "m": 100.0, "kg m^2": 1e7}
+"""Largest magnitude accepted for a parameter of each unit (SI): far beyond any
+vehicle, small enough that a typo such as 1e300 is refused before any work."""
+
 
 @dataclass(frozen=True)
 class Param:
@@ -44,6 +48,9 @@ class Param:
         """Return a problem description, or None when ``value`` is admissible."""
         if not np.isfinite(value):
             return f"must be a finite number, got {value!r}"
+        largest = PLAUSIBLE.get(self.unit, np.inf)
+        if abs(value) > largest:
+            return f"must be at most {largest:g} {self.unit} in magnitude (physically plausible), got {value!r}"
         if self.minimum == "positive" and value <= 0:
             return f"must be > 0 ({self.unit}), got {value!r}"
         if self.minimum == "nonnegative" and value < 0:

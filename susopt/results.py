@@ -1,0 +1,48 @@
+"""The result of a command: numbers as attributes, files only on ``save``.
+
+Every public command (:func:`susopt.simulate`, :func:`susopt.validate`,
+:func:`susopt.frequency`, :func:`susopt.tune`, :func:`susopt.sweep`,
+:func:`susopt.control`, :func:`susopt.identify`) returns a :class:`Result`:
+
+- ``result.save(out)`` writes exactly the files the CLI writes, as one set
+  (:class:`susopt.io.OutputFolder`: staged, then moved in together);
+- ``result.plot()`` returns the figures (name -> matplotlib Figure) without
+  saving them;
+- ``result.to_frame()`` returns the main table as a pandas DataFrame.
+
+Subclasses implement ``_write(folder)``, ``plot()`` and ``to_frame()``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+
+class Result(ABC):
+    """Base of every command's result (see the module docstring)."""
+
+    command = "susopt"
+    """Name of the CLI command that writes this result (for the output folder's mark)."""
+
+    keep: tuple[str, ...] = ()
+    """Work folders of an existing output folder that ``save`` carries over."""
+
+    def save(self, out) -> Path:
+        """Write the command's files into the folder ``out`` (created if needed)."""
+        from .io import OutputFolder
+        with OutputFolder(out, self.command, self.keep) as folder:
+            self._write(folder)
+        return Path(out)
+
+    @abstractmethod
+    def _write(self, folder) -> None:
+        """Write the files through ``folder`` (an :class:`susopt.io.OutputFolder`)."""
+
+    def plot(self) -> dict:
+        """The command's figures, name -> matplotlib Figure (not saved)."""
+        return {}
+
+    @abstractmethod
+    def to_frame(self):
+        """The main table of the result as a pandas DataFrame."""
