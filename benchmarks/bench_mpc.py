@@ -2,11 +2,11 @@
 against do-mpc (CasADi + IPOPT) on the same quarter-car problem, in one run.
 
 Same prediction model (the exact ZOH/FOH discretisation of
-``susopt.control.linear.discretise`` at T = 10 ms), horizon 30, cost
+``susopt.controllers.linear.discretise`` at T = 10 ms), horizon 30, cost
 (body acceleration, travel, tyre deflection, force weights; DARE terminal
 cost), hard force limit 2500 N, soft travel limit 8 cm with the same linear
 (L1) slack penalty, road preview over the horizon; both run in the same closed
-loop (``susopt.control.ClosedLoop``, RK4 at 1 ms, 5 cm bump at 10 m/s).
+loop (``susopt.controllers.ClosedLoop``, RK4 at 1 ms, 5 cm bump at 10 m/s).
 (do-mpc puts its soft constraints on x_0..x_{N-1}, susopt on x_1..x_N; the
 travel limit is not reached on this road, so both solve the same problem.)
 
@@ -31,9 +31,9 @@ import numpy as np
 
 import susopt
 from susopt import io
-from susopt.control import MPC, ClosedLoop, Controller
-from susopt.control.base import Active
-from susopt.control.linear import discretise, lqr_gain, performance, select
+from susopt.controllers import MPC, ClosedLoop, Controller
+from susopt.controllers.base import Active
+from susopt.controllers.linear import discretise, lqr_gain, performance, select
 
 WEIGHTS = {"body_acceleration": 1.0, "suspension_travel": 1.0e4, "tire_deflection": 1.0e5, "force": 1.0e-6}
 HORIZON, DT, FORCE, TRAVEL, RHO = 30, 0.01, 2500.0, 0.08, 1.0e5

@@ -4,7 +4,7 @@ Quarter car (configs/quarter_car.toml: 5 s at 1 ms over the 5 cm bump), a Latin
 hypercube of spring stiffness (8–60 kN/m) and damping (0.3–6 kN s/m), metrics
 peak_displacement, settling_time and rms_acceleration.
 
-- susopt: ``susopt.sweep.run`` with ``--workers`` threads, streaming the chunks
+- susopt: ``susopt.sweeps.run`` with ``--workers`` threads, streaming the chunks
   to part files and merging sweep.csv (the rate counts the evaluation and the
   streaming; the one-off build/compile, the merge, sensitivities and plots are
   reported separately). Also the kernel alone (no metrics).
@@ -31,7 +31,7 @@ import numpy as np
 
 import scipy_baseline  # benchmarks/scipy_baseline.py
 import susopt
-from susopt import metrics, sweep
+from susopt import metrics, sweeps
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "quarter_car.toml"
 SWEEP = """
@@ -75,10 +75,10 @@ def main():
         tmp = Path(tmp)
         config = sweep_config(tmp, args.designs)
         t0 = time.perf_counter()
-        kernel_sweep = sweep.Sweep(config, threads=args.workers)  # builds + compiles (cached on disk)
+        kernel_sweep = sweeps.Sweep(config, threads=args.workers)  # builds + compiles (cached on disk)
         build = time.perf_counter() - t0
         kernel = kernel_sweep.kernel
-        P = kernel_sweep.params(sweep.section(config).plan.rows(0, kernel.capacity))
+        P = kernel_sweep.params(sweeps.section(config).plan.rows(0, kernel.capacity))
         kernel(P)
         reps = max(1, 2000 // kernel.capacity)
         t0 = time.perf_counter()
@@ -88,11 +88,11 @@ def main():
         del kernel_sweep
 
         t0 = time.perf_counter()
-        result = sweep.run(config, tmp / "out", workers=args.workers, progress=False)
+        result = sweeps.run(config, tmp / "out", workers=args.workers, progress=False)
         total = time.perf_counter() - t0
         frame = result.frame
 
-        spec = sweep.section(config)
+        spec = sweeps.section(config)
         rows = spec.plan.rows(0, args.scipy_runs)
         t = config.simulation(compile=False).t
         with warnings.catch_warnings():

@@ -1,6 +1,6 @@
 """Peak resident memory of quarter-car sweeps of 10,000 and 100,000 designs.
 
-Each size runs in a fresh Python process (``susopt.sweep.run`` on a grid of
+Each size runs in a fresh Python process (``susopt.sweeps.run`` on a grid of
 spring stiffness × damping, 5 s at 1 ms over the bump, 2 worker threads) and
 reports its peak RSS (``getrusage`` ru_maxrss) and rate. The simulation
 streams chunk by chunk, so the peak should not grow with the number of
@@ -21,7 +21,7 @@ CHILD = r"""
 import json, resource, sys, tempfile, textwrap, time
 from pathlib import Path
 import susopt
-from susopt import sweep
+from susopt import sweeps
 n, t_end, workers = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
 points = int(round(n ** 0.5))
 cfg = Path(sys.argv[4]).read_text().replace("t_end = 5.0", f"t_end = {t_end}") + textwrap.dedent(f'''
@@ -37,7 +37,7 @@ with tempfile.TemporaryDirectory() as tmp:
     path = Path(tmp, "mem.toml"); path.write_text(cfg)
     config = susopt.load(path)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    result = sweep.run(config, Path(tmp, "out"), workers=workers, progress=False)
+    result = sweeps.run(config, Path(tmp, "out"), workers=workers, progress=False)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"designs": result.points, "peak_rss_mb": peak / 1024, "rss_before_run_mb": before / 1024,
                   "rate": result.rate, "elapsed": result.elapsed}))

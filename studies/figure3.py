@@ -27,7 +27,7 @@ import pandas as pd
 
 import susopt
 from susopt import comfort, io
-from susopt.control import MPC, ClosedLoop, Passive, SuperTwisting, passive_dampers, skyhook
+from susopt.controllers import MPC, ClosedLoop, Passive, SuperTwisting, passive_dampers, skyhook
 
 ROAD = dict(height=0.05, length=0.5, gap=5.0, speed=10.0, start=0.5)
 FORCE, TRAVEL = 2500.0, 0.08

@@ -1,16 +1,16 @@
 """A custom MPC in under 40 lines: own cost, own constraints, the library's building blocks.
 
 Cost: body displacement and acceleration; constraints: hard travel ±7 cm and a force slew
-limit of 20 kN/s (not in susopt's MPC). Model discretised by susopt.control.linear, solved
+limit of 20 kN/s (not in susopt's MPC). Model discretised by susopt.controllers.linear, solved
 by OSQP through CasADi's Opti, run by ClosedLoop.   python studies/mpc_prototype.py
 """
 import time
 
 import casadi as ca
 import susopt
-from susopt.control import ClosedLoop, Controller, Passive
-from susopt.control.base import Active
-from susopt.control.linear import discretise, select
+from susopt.controllers import ClosedLoop, Controller, Passive
+from susopt.controllers.base import Active
+from susopt.controllers.linear import discretise, select
 
 
 class SlewLimitedMPC(Controller):

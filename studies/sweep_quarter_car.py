@@ -1,7 +1,7 @@
 """Study: stiffness × damping of the quarter car over the bump, and its regimes.
 
 Runs configs/sweep_quarter_car.toml (27 stiffnesses × 39 dampings, 5 s at
-1 ms over the 5 cm bump) with ``susopt.sweep.run`` and adds, per design, the
+1 ms over the 5 cm bump) with ``susopt.sweeps.run`` and adds, per design, the
 damping ratio of the body mode from the eigenvalues of the linearised model:
 the body pair λ1, λ2 (the two real poles when only the body is overdamped,
 else the pair of lowest frequency) of
@@ -32,7 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import susopt  # noqa: E402
-from susopt import io, sweep  # noqa: E402
+from susopt import io, sweeps  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "studies" / "sweep_quarter_car"
@@ -51,7 +51,7 @@ def body_mode(model, params):
 
 def main():
     config = susopt.load(ROOT / "configs" / "sweep_quarter_car.toml")
-    result = sweep.run(config, OUT, progress=False)
+    result = sweeps.run(config, OUT, progress=False)
     frame = result.frame
     modes = [body_mode(config.model, {**config.params, "spring_stiffness": k, "damping": c})
              for k, c in frame[["spring_stiffness", "damping"]].to_numpy()]
@@ -60,7 +60,7 @@ def main():
     frame["regime"] = np.where(z < 1, "underdamped", "overdamped")
     io.write_csv(frame, OUT / "study.csv")
 
-    spec = sweep.section(config)
+    spec = sweeps.section(config)
     K = spec.variables[0].values
     C = spec.variables[1].values
     shape = (len(K), len(C))

@@ -1,6 +1,6 @@
 """Study: damping and stiffness of the seed's mass-spring-damper, the three regimes.
 
-Two sweeps with ``susopt.sweep.run``:
+Two sweeps with ``susopt.sweeps.run``:
 
 1. free response from y(0) = 0.1 m (configs/sweep_sdof.toml, the seed's case):
    settling time over damping × stiffness. With ζ = c / (2 √(k m)) and
@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import susopt  # noqa: E402
-from susopt import io, sweep  # noqa: E402
+from susopt import io, sweeps  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "studies" / "sweep_sdof"
@@ -60,10 +60,10 @@ def regime(zeta):
 
 def main():
     OUT.mkdir(parents=True, exist_ok=True)
-    free = sweep.run(susopt.load(ROOT / "configs" / "sweep_sdof.toml"), OUT / "free", progress=False).frame
+    free = sweeps.run(susopt.load(ROOT / "configs" / "sweep_sdof.toml"), OUT / "free", progress=False).frame
     step_path = OUT / "sweep_sdof_step.toml"
     step_path.write_text(STEP)
-    step = sweep.run(susopt.load(step_path), OUT / "step", progress=False).frame
+    step = sweeps.run(susopt.load(step_path), OUT / "step", progress=False).frame
     m = 1.5
     for frame in (free, step):
         frame["omega_n"] = np.sqrt(frame["stiffness"] / m)

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 import susopt
-from susopt import comfort, control, io
+from susopt import comfort, controllers, io
 from susopt.config import Table
 
 CONTROL_CONFIG = Path("configs/control_quarter_car.toml")
@@ -42,7 +42,7 @@ def full_car_config(quarter):
                                name="full_car_bump", sections={})
     with open(CONTROL_CONFIG, "rb") as fh:
         table = Table(tomllib.load(fh)["controllers"], CONTROL_CONFIG, "controllers")
-    full.sections["controllers"] = control.parse(table, full)
+    full.sections["controllers"] = controllers.parse(table, full)
     return full
 
 
@@ -55,7 +55,7 @@ def semi_active(ctrl) -> str:
 def rows(vehicle: str, config) -> list[dict]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # groundhook-like runs may not settle: NaN, reported as such
-        results = control.run(config)
+        results = controllers.run(config)
     bump_end = config.excitation.onset + config.excitation.feature_time
     out = []
     for r in results:

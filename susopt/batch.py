@@ -5,7 +5,7 @@
 ``lanes`` designs (SIMD across designs), ``K`` steps per compiled block,
 rolled over the horizon with ``mapaccum`` and mapped over ``threads`` CPU
 threads with CasADi ``map(..., "thread")``. :class:`Contexts` is
-:meth:`susopt.simulate.Simulation.context` for a whole batch of parameter
+:meth:`susopt.simulation.Simulation.context` for a whole batch of parameter
 vectors (final values and band amplitudes of the primary displacements).
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 from .compile import Evaluator, compiled
 from .integrate import step_function
 from .roads import Step
-from .simulate import band_reference
+from .simulation import band_reference
 
 NATIVE = ("-march=native", "-mprefer-vector-width=512")
 """Extra compiler flags of the kernel blocks (SIMD across designs; IEEE results unchanged)."""
@@ -159,7 +159,7 @@ class Kernel:
 
 
 class Contexts:
-    """:meth:`Simulation.context <susopt.simulate.Simulation.context>` for a
+    """:meth:`Simulation.context <susopt.simulation.Simulation.context>` for a
     batch of parameter vectors at once: final values and band amplitudes
     (n_designs × n_displacements) of the primary displacements."""
 

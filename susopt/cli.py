@@ -1,30 +1,42 @@
 """Command line: ``susopt COMMAND CONFIG [--out DIR]``.
 
-A thin layer: parse arguments, load the config, call the command's
-``cli(config, out, args)`` in the library module that owns it, map errors to
-exit codes (0 ok, 2 bad usage or config, 3 solver did not converge).
+A thin layer: parse arguments, load the config, check and lock the output
+folder, then call the command's ``cli(config, out, args)`` in the library
+module that owns it (which calls the public function and ``result.save``),
+and map errors to exit codes (:data:`EXIT`). Only the CLI chooses a
+matplotlib backend (headless ``Agg``, unless ``MPLBACKEND`` is set).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 from pathlib import Path
 
 from .errors import ConfigError, SolverError
 
+EXIT = {0: "done", 2: "bad usage, config, data or output folder (one line on stderr names the file and key)",
+        3: "a solver did not converge (the results are still written, with the solver status)",
+        4: "the output folder is being written by another susopt run (named on stderr)",
+        130: "interrupted (Ctrl-C); outputs are the previous set or untouched"}
+"""Exit codes of every command."""
+
+OPTIONAL = {"dask": "dask", "distributed": "dask", "do_mpc": "bench"}
+"""Optional packages -> the extra that installs them."""
+
 COMMANDS = {
-    "simulate": ("susopt.simulate", "simulate the config and write trajectory.csv, metrics.json, response.png"),
-    "validate": ("susopt.validate", "RK4 and Euler against the closed form or a tight variable-step "
+    "simulate": ("susopt.simulation", "simulate the config and write trajectory.csv, metrics.json, response.png"),
+    "validate": ("susopt.validation", "RK4 and Euler against the closed form or a tight variable-step "
                                     "reference over a ladder of dt: validation.csv/.json/.png"),
     "tune": ("susopt.tuning", "tune model (and controller) parameters with IPOPT: result.json, "
                             "trajectory.csv, comparison.png"),
-    "sweep": ("susopt.sweep", "sensitivity sweep over the [sweep] table: sweep.csv, sensitivity.csv, plots"),
-    "control": ("susopt.control", "compare the [controllers.*] in closed loop: metrics.csv, "
+    "sweep": ("susopt.sweeps", "sensitivity sweep over the [sweep] table: sweep.csv, sensitivity.csv, plots"),
+    "control": ("susopt.controllers", "compare the [controllers.*] in closed loop: metrics.csv, "
                                   "trajectories.csv, comparison.png"),
-    "frequency": ("susopt.frequency", "transmissibility of every output to the road and the actuators "
+    "frequency": ("susopt.freqresp", "transmissibility of every output to the road and the actuators "
                                       "from the state space: frequency_response.csv/.png"),
 }
 
@@ -34,10 +46,8 @@ examples:
   susopt validate configs/sdof.toml --out /tmp/v     # convergence orders of RK4 and Euler
   susopt tune configs/quarter_car.toml               # the tuned damper and spring
 
-Configs are TOML in SI units; see README.md for every key. Exit codes: 0 done,
-2 bad usage or config (one line on stderr names the file and key), 3 a solver
-did not converge (results are still written, with the solver status).
-"""
+Configs are TOML in SI units; docs/configuration.md lists every key. Exit codes:
+""" + "\n".join(f"  {code:>3}  {text}" for code, text in EXIT.items())
 
 
 def parser() -> argparse.ArgumentParser:
@@ -65,19 +75,34 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     warnings.showwarning = _warning_line  # one line per warning, no source excerpt
+    os.environ.setdefault("MPLBACKEND", "Agg")  # headless: files only, no window
     module, _ = COMMANDS[args.command]
+    from . import io
     try:
         from .config import load
         config = load(args.config)
         out = args.out if args.out is not None else Path("results") / config.stem
-        return importlib.import_module(module).cli(config, out, args) or 0
+        with io.claim(out, f"susopt {args.command} {args.config}"):
+            return importlib.import_module(module).cli(config, out, args) or 0
     except ConfigError as exc:
+        print(f"susopt: error: {exc}", file=sys.stderr)
+        return 2
+    except io.OutputBusy as exc:
+        print(f"susopt: error: {exc}", file=sys.stderr)
+        return 4
+    except io.OutputError as exc:
         print(f"susopt: error: {exc}", file=sys.stderr)
         return 2
     except SolverError as exc:
         print(f"susopt: solver failed: {exc}", file=sys.stderr)
         return 3
-    except OSError as exc:  # e.g. --out is a file, or not writable
+    except ModuleNotFoundError as exc:
+        if exc.name not in OPTIONAL:
+            raise
+        print(f"susopt: error: this needs the optional package `{exc.name}`: "
+              f"pip install 'susopt[{OPTIONAL[exc.name]}]'", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. the disk is full
         print(f"susopt: error: cannot write the outputs: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -79,8 +79,8 @@ class Config:
         return self.sections[name]
 
     def simulation(self, method: str | None = None, dt: float | None = None, compile: bool = True):
-        """The :class:`susopt.simulate.Simulation` this config describes."""
-        from .simulate import Simulation
+        """The :class:`susopt.simulation.Simulation` this config describes."""
+        from .simulation import Simulation
         return Simulation(self.model, self.excitation, self.t_end, dt or self.dt,
                           method or self.method, compile=compile)
 

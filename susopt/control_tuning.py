@@ -80,7 +80,7 @@ class Variable:
 
 def controllers_of(config) -> list:
     """The parsed ``[controllers]`` of ``config`` (empty when it has none)."""
-    from .control import parse
+    from .controllers import parse
     section = getattr(config, "section", None)
     if section is None:  # a dict-spec stand-in carrying its controllers
         return config.sections.get("controllers", [])
@@ -221,8 +221,8 @@ class Problem(_Problem):
     """
 
     def __init__(self, simulation, params, spec, band, file, controller):
-        from .control import ClosedLoop
-        from .simulate import Simulation
+        from .controllers import ClosedLoop
+        from .simulation import Simulation
         model = augmented(simulation.model)
         sim = Simulation(model, simulation.excitation, simulation.n_steps * simulation.dt, simulation.dt,
                          simulation.method, compile=False)
@@ -273,7 +273,7 @@ class Problem(_Problem):
     def evaluate(self, params, full: bool = False):
         """Plain closed-loop run at the controller values in ``params`` (full
         names; baseline values where absent) and its metrics
-        (:meth:`susopt.control.Result.metrics`: DESIGN.md metrics, max_force, …)."""
+        (:meth:`susopt.controllers.Result.metrics`: DESIGN.md metrics, max_force, …)."""
         self.apply(params)
         self.evaluations += 1
         result = self.loop.run()

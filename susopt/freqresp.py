@@ -8,11 +8,14 @@ jω enter exactly as in a simulation. The response of the outputs is
     H(jω) = C (jω I − A)⁻¹ L w(ω) + E w(ω)
 
 per unit road displacement (m) or forcing (N), and C (jω I − A)⁻¹ B + D per
-unit actuator force (N). ``susopt frequency CONFIG`` writes the magnitudes to
-``frequency_response.csv`` (column ``frequency_hz``, then one column
-``<output>/<input>`` per pair; the full car's left and right tracks also alone, inputs
-``road_left`` and ``road_right``) and a log–log ``frequency_response.png`` with
-the modes marked; the vehicle speed (road.speed) sets the wheelbase delay.
+unit actuator force (N). :func:`frequency` (``susopt frequency CONFIG``)
+returns a :class:`FrequencyResult` that writes ``frequency_response.csv``
+(column ``frequency_hz``, then per output/input pair the magnitude
+``<output>/<input>`` and the phase ``<output>/<input>.phase_deg`` in degrees;
+the full car's left and right tracks also alone, inputs ``road_left`` and
+``road_right``), ``frequency_response.json`` (modes, units) and a log–log
+``frequency_response.png`` with the modes marked; the vehicle speed
+(road.speed) sets the wheelbase delay.
 """
 
 from __future__ import annotations
@@ -21,9 +24,9 @@ from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import numpy as np
-import pandas as pd
 
 from .models.base import Mode, Model
+from .results import Result
 from .roads import Excitation
 
 FREQUENCIES = np.logspace(-1, 2, 601)
@@ -65,12 +68,16 @@ class FrequencyResponse:
         """Complex response of ``output`` to ``input`` over the grid."""
         return self.H[self.outputs.index(output), self.inputs.index(input)]
 
-    def frame(self) -> pd.DataFrame:
-        """``frequency_hz`` and the magnitude of every output/input pair."""
+    def frame(self):
+        """``frequency_hz``, then the magnitude and the phase (degrees, unwrapped
+        along the frequency axis) of every output/input pair (pandas DataFrame)."""
+        import pandas as pd
         cols = {"frequency_hz": self.frequency}
         for i, out in enumerate(self.outputs):
             for j, inp in enumerate(self.inputs):
-                cols[f"{out}/{inp}"] = np.abs(self.H[i, j])
+                h = self.H[i, j]
+                cols[f"{out}/{inp}"] = np.abs(h)
+                cols[f"{out}/{inp}.phase_deg"] = np.degrees(np.unwrap(np.angle(h)))
         return pd.DataFrame(cols)
 
 
@@ -120,7 +127,7 @@ def figure(fr: FrequencyResponse, title: str = ""):
     """Log–log magnitudes of the role outputs to the road (or forcing) input,
     the roll to the left track alone (full car) and the body acceleration to
     each actuator; the oscillatory modes are marked by dashed lines."""
-    from .plots import plt  # pyplot on the Agg backend
+    import matplotlib.pyplot as plt
 
     model, inp = fr.model, fr.inputs[0]
     per = "m" if inp == "road" else "N"
@@ -158,19 +165,51 @@ def figure(fr: FrequencyResponse, title: str = ""):
     return fig
 
 
+class FrequencyResult(Result):
+    """What ``susopt frequency`` reports: the :class:`FrequencyResponse`
+    ``response`` at the road's speed, its ``modes`` and the config."""
+
+    command = "frequency"
+
+    def __init__(self, config, response: FrequencyResponse, speed: float):
+        self.config, self.response, self.speed, self.modes = config, response, speed, response.modes
+
+    def to_frame(self):
+        return self.response.frame()
+
+    def plot(self) -> dict:
+        c = self.config
+        what = f"road at {self.speed:g} m/s" if self.response.inputs[0] == "road" else "forcing"
+        return {"frequency_response": figure(self.response, f"{c.name}: {c.model.kind}, transmissibility ({what})")}
+
+    def _write(self, folder):
+        folder.csv("frequency_response.csv", self.to_frame())
+        folder.json("frequency_response.json", {
+            "name": self.config.name, "model": self.config.model.kind, "speed": self.speed,
+            "inputs": list(self.response.inputs), "outputs": list(self.response.outputs),
+            "modes": [m.as_dict() for m in self.modes],
+            "units": {"speed": "m/s", "frequency_hz": "Hz", "phase_deg": "degree",
+                      "magnitude": "output unit per m of road (per N of forcing or actuator force)",
+                      "modes": {"frequency_hz": "Hz", "damping_ratio": "–"}}})
+        folder.figure("frequency_response.png", self.plot()["frequency_response"])
+
+
+def frequency(config, frequencies=None) -> FrequencyResult:
+    """Transmissibility of ``config`` (a path, a dict of tables or a Config) at
+    its road speed, over ``frequencies`` (Hz; default :data:`FREQUENCIES`)."""
+    from .config import load
+    config = load(config)
+    speed = getattr(config.excitation, "speed", 10.0)
+    return FrequencyResult(config, response(config.model, config.params, frequencies, speed=speed), speed)
+
+
 def cli(config, out, args) -> int:
-    """``susopt frequency``: frequency_response.csv and frequency_response.png in ``out``."""
+    """``susopt frequency``: frequency_response.csv/.json/.png in ``out``."""
     import sys
 
-    from . import io
-
-    speed = getattr(config.excitation, "speed", 10.0)
-    fr = response(config.model, config.params, speed=speed)
-    io.write_csv(fr.frame(), out / "frequency_response.csv")
-    what = f"road at {speed:g} m/s" if fr.inputs[0] == "road" else "forcing"
-    io.save_figure(figure(fr, f"{config.name}: {config.model.kind}, transmissibility ({what})"),
-                   out / "frequency_response.png")
-    for mode in fr.modes:
+    result = frequency(config)
+    result.save(out)
+    for mode in result.modes:
         print(f"mode {mode.frequency_hz:10.4f} Hz   damping ratio {mode.damping_ratio:.4f}")
-    print(f"wrote {out}/frequency_response.csv, frequency_response.png", file=sys.stderr)
+    print(f"wrote {out}/frequency_response.csv, frequency_response.json, frequency_response.png", file=sys.stderr)
     return 0

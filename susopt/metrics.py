@@ -189,7 +189,7 @@ def evaluate(keys, series: dict, t, final, amplitude, onset: float = 0.0, band: 
 
 
 def summary(trajectory, band: float = BAND) -> dict:
-    """The metrics of a :class:`susopt.simulate.Trajectory`.
+    """The metrics of a :class:`susopt.simulation.Trajectory`.
 
     The keys are :func:`available` for the model and excitation; values are
     :func:`evaluate` of the trajectory's outputs. A NaN settling time (still

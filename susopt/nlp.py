@@ -129,7 +129,7 @@ def available(model: Model) -> tuple[str, ...]:
 
 def _context_function(simulation) -> ca.Function:
     """SX Function p -> (final, amplitude) of the primary displacement: the
-    symbolic twin of :meth:`susopt.simulate.Simulation.context` (so that the
+    symbolic twin of :meth:`susopt.simulation.Simulation.context` (so that the
     settling band may depend on the design, e.g. an SDOF step response)."""
     from .roads import Step
     model, exc = simulation.model, simulation.excitation

@@ -1,11 +1,9 @@
-"""Figures shared by the commands: time responses with labelled axes and units."""
+"""Figures shared by the commands: time responses with labelled axes and units.
+
+matplotlib is imported inside the functions; no backend is chosen here (the
+CLI picks a headless one, scripts and notebooks keep theirs)."""
 
 from __future__ import annotations
-
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
 UNITS = {"displacement": ("mm", 1e3), "travel": ("mm", 1e3), "acceleration": ("m/s²", 1.0),
          "tire_load_ratio": ("–", 1.0), "seat_acceleration": ("m/s²", 1.0)}
@@ -27,6 +25,7 @@ def response(trajectories: dict, title: str = ""):
     """Panels of the model's role outputs against time, one line per
     trajectory in ``trajectories`` (label -> Trajectory); the road under each
     wheel (grey) is drawn in the displacement panel of vehicle models."""
+    import matplotlib.pyplot as plt
     first = next(iter(trajectories.values()))
     model = first.model
     roles = [r for r in ("displacement", "acceleration", "seat_acceleration", "travel", "tire_load_ratio")

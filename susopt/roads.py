@@ -232,8 +232,7 @@ class Iso8608(Excitation):
 
     def tracks(self) -> tuple["Iso8608", "Iso8608"]:
         """The left and right wheel tracks (the same profile unless independent)."""
-        right = replace(self, track=1) if self.tracks_mode == "independent" else self
-        return replace(self, track=0), right
+        return _tracks(self)
 
     def _harmonics(self):
         k = np.arange(int(np.ceil(self.min_frequency * self.distance)),
@@ -278,6 +277,14 @@ class Iso8608(Excitation):
     def rate(self, t):
         h, dh, r, dr = self._signal(t)
         return self.speed * (dh * r + h * dr)
+
+
+@lru_cache(maxsize=16)
+def _tracks(road: Iso8608) -> tuple[Iso8608, Iso8608]:
+    """Left and right tracks of ``road``, built once (each new profile object
+    sums its spectrum: a reference solver asks for them at every step)."""
+    right = replace(road, track=1) if road.tracks_mode == "independent" else road
+    return replace(road, track=0), right
 
 
 @lru_cache(maxsize=4)

@@ -1,9 +1,12 @@
 """Simulation: a model driven by an excitation on a fixed time grid.
 
+:func:`simulate` is the ``susopt simulate`` command: it runs a config and
+returns a :class:`SimulateResult` (metrics, trajectory; files on ``save``).
+
 :class:`Simulation` builds the rollout Function (``susopt.integrate.rollout``)
 once, compiles it (``susopt.compile``) and evaluates it for any parameter
 values; :meth:`Simulation.run` returns a :class:`Trajectory` whose
-:meth:`~Trajectory.metrics` are the DESIGN.md metrics.
+:meth:`~Trajectory.metrics` are the metrics of :mod:`susopt.metrics`.
 
     >>> import susopt
     >>> sim = susopt.Simulation(susopt.models.build("quarter_car"),
@@ -20,12 +23,12 @@ from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
-import pandas as pd
 
 from . import metrics as _metrics
 from .compile import Evaluator, compiled
 from .integrate import rollout, stability_limit, stage_samples, stage_times
 from .models.base import Model
+from .results import Result
 from .roads import Excitation, Step
 
 
@@ -161,8 +164,9 @@ class Trajectory:
     def metrics(self, band: float = _metrics.BAND) -> dict:
         return _metrics.summary(self, band)
 
-    def frame(self) -> pd.DataFrame:
-        """``t``, every state, the disturbance columns, then the other outputs."""
+    def frame(self):
+        """``t``, every state, the disturbance columns, then the other outputs (pandas DataFrame)."""
+        import pandas as pd
         model = self.model
         cols = {"t": self.t}
         cols.update(zip(model.states, self.X))
@@ -171,12 +175,40 @@ class Trajectory:
         return pd.DataFrame(cols)
 
 
-def cli(config, out, args) -> int:
-    """``susopt simulate``: trajectory.csv, metrics.json and response.png in ``out``."""
-    import sys
+@dataclass
+class SimulateResult(Result):
+    """What ``susopt simulate`` reports: ``metrics`` (key -> value), the
+    ``report`` written to metrics.json (run settings, metrics, comfort labels,
+    modes, units) and the ``trajectory``."""
 
-    from . import comfort, io, plots
+    config: object
+    trajectory: Trajectory
+    metrics: dict
+    report: dict
 
+    command = "simulate"
+
+    def to_frame(self):
+        """The trajectory: ``t``, every state, the road, every output."""
+        return self.trajectory.frame()
+
+    def plot(self) -> dict:
+        from . import plots
+        c, sim = self.config, self.trajectory.simulation
+        return {"response": plots.response({c.name: self.trajectory}, f"{c.name}: {c.model.kind}, "
+                                           f"{c.excitation.kind} ({sim.method.upper()}, dt = {sim.dt:g} s)")}
+
+    def _write(self, folder):
+        folder.csv("trajectory.csv", self.to_frame())
+        folder.json("metrics.json", self.report)
+        folder.figure("response.png", self.plot()["response"])
+
+
+def simulate(config) -> SimulateResult:
+    """Run ``config`` (a TOML path, a dict of tables or a :class:`~susopt.config.Config`)."""
+    from . import comfort
+    from .config import load
+    config = load(config)
     sim = config.simulation()
     traj = sim.run(config.params)
     values = traj.metrics(config.band)
@@ -186,15 +218,23 @@ def cli(config, out, args) -> int:
         "method": sim.method, "stability_limit_dt": sim.stability_limit(config.params),
         **values, **comfort.labels(values),
         "modes": [m.as_dict() for m in config.model.modes(config.params)],
+        "units": {**{k: _metrics.unit(k) for k in values}, "t_end": "s", "dt": "s", "stability_limit_dt": "s",
+                  "params": {q.name: q.unit for q in config.model.params},
+                  "modes": {"frequency_hz": "Hz", "damping_ratio": "–"}},
     }
-    io.write_csv(traj.frame(), out / "trajectory.csv")
-    io.write_json(report, out / "metrics.json")
-    io.save_figure(plots.response({config.name: traj}, f"{config.name}: {config.model.kind}, "
-                                  f"{config.excitation.kind} ({sim.method.upper()}, dt = {sim.dt:g} s)"),
-                   out / "response.png")
-    for key, value in values.items():
+    return SimulateResult(config, traj, values, report)
+
+
+def cli(config, out, args) -> int:
+    """``susopt simulate``: trajectory.csv, metrics.json and response.png in ``out``."""
+    import sys
+
+    from .comfort import labels
+    result = simulate(config)
+    result.save(out)
+    for key, value in result.metrics.items():
         print(f"{key:>32s}: {value:.6g}")
-    for key, label in comfort.labels(values).items():
+    for key, label in labels(result.metrics).items():
         print(f"{key:>32s}: {label}")
     print(f"wrote {out}/trajectory.csv, metrics.json, response.png", file=sys.stderr)
     return 0

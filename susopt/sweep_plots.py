@@ -1,6 +1,6 @@
 """Figures of a sweep: heatmaps, curves, scatter, tornado and Sobol charts.
 
-Sweeps of more than ``susopt.sweep.PLOT_ROWS`` designs are drawn from a strided
+Sweeps of more than ``susopt.sweeps.PLOT_ROWS`` designs are drawn from a strided
 sub-grid (grid) or a random sample (lhs, sobol) of the rows.
 
 - ``heatmap.png`` (grid over two variables): one panel per metric, colour map
@@ -18,13 +18,10 @@ sub-grid (grid) or a random sample (lhs, sobol) of the rows.
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from . import io  # noqa: E402
+from . import io
 
 _SCALE = {"m": ("mm", 1e3)}
 

@@ -13,7 +13,7 @@ swept model parameters and the DESIGN.md metrics to record. The sweep
 2. computes the metrics of each batch in numpy with the ``susopt.metrics``
    functions along the time axis (no per-design loop over time steps), with
    the per-design metric context (final value, band amplitude, onset) of
-   :meth:`susopt.simulate.Simulation.context` computed for the whole batch
+   :meth:`susopt.simulation.Simulation.context` computed for the whole batch
    (:class:`susopt.batch.Contexts`);
 3. writes every chunk of ``chunk`` designs to its own part file (atomically)
    under ``OUT/sweep.parts/`` beside a manifest holding a hash of the config,
@@ -24,7 +24,7 @@ swept model parameters and the DESIGN.md metrics to record. The sweep
    cluster (``scheduler`` address; each task evaluates one chunk and the
    client writes the part files), with the same values either way.
 
-Values equal single :meth:`Simulation.run(...).metrics() <susopt.simulate.Trajectory.metrics>`
+Values equal single :meth:`Simulation.run(...).metrics() <susopt.simulation.Trajectory.metrics>`
 runs of the same designs (the same IEEE operations in the same order; the
 tests check 1e-12).
 """
@@ -389,7 +389,7 @@ def _prepare(out: Path, digest: str, n_chunks: int, points: int) -> set[int]:
               "and starting over", file=sys.stderr)
         shutil.rmtree(parts)
     (out / "sweep.csv").unlink(missing_ok=True)
-    parts.mkdir(parents=True)
+    io.work_folder(out, "sweep.parts")
     io.write_json({"config_hash": digest, "points": points, "chunks": n_chunks}, manifest)
     return set()
 

@@ -453,7 +453,7 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     (a :class:`Spec` or a dict shaped like the ``[tune]`` table).
     Controller variables (``controllers.<name>.<param>``, see
     :mod:`susopt.control_tuning`) refer to the config's ``[controllers]``, or
-    to ``controllers`` (a list of :class:`susopt.control.Controller`).
+    to ``controllers`` (a list of :class:`susopt.controllers.Controller`).
 
     ``progress``: a callable receiving one line per start (the CLI prints
     them on stderr). Returns a :class:`TuneResult`; the reported metrics come

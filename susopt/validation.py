@@ -18,8 +18,10 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from . import analytic, io
+from . import analytic
 from .integrate import METHODS, ORDER, stability_limit
+from .results import Result
+from .simulation import Simulation
 
 LEVELS = 8
 """Number of time steps in the ladder (each half the previous)."""
@@ -52,8 +54,11 @@ def ladder(config, levels: int = LEVELS) -> np.ndarray:
     return dt0 / 2.0 ** np.arange(levels)
 
 
-def reference(config, t: np.ndarray) -> tuple[np.ndarray, str]:
-    """Primary displacement(s) of the reference solution at ``t``, and its name."""
+def reference(config, t: np.ndarray) -> tuple[np.ndarray, str, float]:
+    """Primary displacement(s) of the reference solution at ``t``, its name
+    and an estimate of its own error (m): the closed form (SDOF), the exact
+    exponential integrator for linear models (:func:`exponential`), else a
+    tight-tolerance variable-step solution (:func:`variable_step`)."""
     model, p, exc = config.model, config.params, config.excitation
     names = model.roles["displacement"]
     if model.kind == "sdof" and exc.kind in ("none", "step"):
@@ -64,17 +69,97 @@ def reference(config, t: np.ndarray) -> tuple[np.ndarray, str]:
             x0, v0 = model.initial_state[2 * i], model.initial_state[2 * i + 1]
             force = exc.height if exc.kind == "step" else 0.0
             rows.append(analytic.step_response(t, m, c, k, force, exc.start, x0, v0))
-        return np.vstack(rows), "closed form"
-    pvec = model.param_vector(p)
+        y = np.vstack(rows)
+        return y, "closed form", 10 * np.finfo(float).eps * np.sqrt(len(t)) * np.abs(y).max()
+    if is_linear(model) and on_grid(exc.breakpoints, t[1] - t[0]):
+        ss, idx = model.state_space(p), [model.output_index(n) for n in names]
+        W = model.excitation_samples(exc, t, p)
+        y, y_coarse = (ss["C"][idx] @ exponential(model, p, exc, t, nodes) + ss["E"][idx] @ W
+                       for nodes in (GAUSS_NODES, GAUSS_NODES // 2))
+        estimate = max(float(np.abs(y - y_coarse).max()), 10 * np.finfo(float).eps * np.sqrt(len(t))
+                       * np.abs(y).max())
+        return y, f"exact exponential, {GAUSS_NODES}-point Gauss-Legendre forcing", estimate
+    states = variable_step(model, p, exc, t)
+    y = _outputs(model, p, exc, t, states)[[model.output_index(n) for n in names]]
+    return y, f"DOP853 rtol={REFERENCE_RTOL:g}", REFERENCE_RTOL * np.abs(y).max()
+
+
+GAUSS_NODES = 6
+"""Quadrature nodes per step of the exponential reference (exact for forcing
+polynomial of degree 11 over a step)."""
+
+
+def is_linear(model) -> bool:
+    """True when dx/dt and the outputs are affine in the states, inputs and disturbances."""
+    import casadi as ca
+    z = ca.vertcat(model.x, model.u, model.w)
+    return not ca.depends_on(ca.jacobian(ca.vertcat(model.rhs, *model.outputs.values()), z), z)
+
+
+def exponential(model, params, excitation, t: np.ndarray, nodes: int, block: int = 20_000) -> np.ndarray:
+    """States on the uniform grid ``t`` of the linear model dx/dt = A x + L w(t):
+
+        x_(k+1) = e^(Ah) x_k + ∫_0^h e^(A(h−s)) L w(t_k + s) ds,
+
+    the homogeneous part exact (matrix exponential), the forcing integral by
+    ``nodes``-point Gauss–Legendre quadrature (exact for inputs polynomial of
+    degree 2·nodes − 1 over the step; jumps of the excitation lie on the grid)."""
+    from scipy.linalg import expm
+    ss = model.state_space(params)
+    A, L = ss["A"], ss["L"]
+    h = float(t[1] - t[0])
+    c, weight = np.polynomial.legendre.leggauss(nodes)
+    c, weight = 0.5 * (c + 1), 0.5 * weight
+    phi = expm(A * h)
+    gains = np.stack([h * wq * expm(A * h * (1 - cq)) @ L for cq, wq in zip(c, weight)])  # G × n × n_w
+    n_steps = len(t) - 1
+    forcing = np.empty((A.shape[0], n_steps))
+    for k0 in range(0, n_steps, block):
+        k1 = min(k0 + block, n_steps)
+        times = (t[k0:k1, None] + c * h).ravel()
+        W = model.excitation_samples(excitation, times, params).reshape(L.shape[1], k1 - k0, nodes)
+        forcing[:, k0:k1] = np.einsum("gij,jkg->ik", gains, W)
+    return _recursion(phi, forcing, model.initial_state)
+
+
+def _recursion(phi: np.ndarray, forcing: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """x_0 = x0, x_(k+1) = phi x_k + forcing[:, k], for every k.
+
+    In the eigenbasis of phi each mode is a scalar first-order recursion,
+    run by ``scipy.signal.lfilter`` in C (a Python loop over 10^6 steps costs
+    minutes); a loop is kept for an ill-conditioned eigenbasis."""
+    from scipy.signal import lfilter
+    lam, V = np.linalg.eig(phi)
+    states = np.empty((phi.shape[0], forcing.shape[1] + 1))
+    if np.linalg.cond(V) < 1e6:
+        z0, g = np.linalg.solve(V, x0), np.linalg.solve(V, forcing)
+        z = np.empty((lam.size, forcing.shape[1] + 1), dtype=complex)
+        for i, li in enumerate(lam):
+            z[i, 0] = z0[i]
+            z[i, 1:] = lfilter([1.0], [1.0, -li], g[i], zi=[li * z0[i]])[0]
+        states[:] = (V @ z).real
+        return states
+    states[:, 0] = x = x0
+    for k in range(forcing.shape[1]):
+        x = phi @ x + forcing[:, k]
+        states[:, k + 1] = x
+    return states
+
+
+def variable_step(model, params, excitation, t: np.ndarray) -> np.ndarray:
+    """States at ``t`` by SciPy's DOP853 (rtol :data:`REFERENCE_RTOL`),
+    restarted at every non-smooth point of the excitation."""
+    pvec = model.param_vector(params)
     u0 = np.zeros(model.u.numel())
+
     def rhs(time, x):
-        w = model.excitation_samples(exc, np.array([time]), p)[:, 0]
+        w = model.excitation_samples(excitation, np.array([time]), params)[:, 0]
         return np.array(model.f(x, u0, w, pvec)).ravel()
-    cuts = [b for b in exc.breakpoints if 0 < b < t[-1]]
+    cuts = [b for b in excitation.breakpoints if 0 < b < t[-1]]
     edges = [0.0, *cuts, t[-1]]
     x = model.initial_state
     states = np.empty((len(model.states), len(t)))
-    scale = max(abs(exc.height), np.abs(x).max(), 1e-3)
+    scale = max(abs(excitation.height), np.abs(x).max(), 1e-3)
     for a, b in zip(edges[:-1], edges[1:]):
         sel = (t >= a) & (t <= b)
         sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=REFERENCE_RTOL,
@@ -85,11 +170,15 @@ def reference(config, t: np.ndarray) -> tuple[np.ndarray, str]:
         end = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=REFERENCE_RTOL,
                         atol=REFERENCE_RTOL * scale * 1e-2, t_eval=[b]) if sol.t[-1] != b else sol
         x = end.y[:, -1]
-    idx = [model.output_index(n) for n in names]
-    W = model.excitation_samples(exc, t, p)
-    y = np.array(model.h.map(len(t))(states, np.zeros((model.u.numel(), len(t))), W,
-                                     np.tile(pvec[:, None], (1, len(t)))))
-    return y[idx], f"DOP853 rtol={REFERENCE_RTOL:g}"
+    return states
+
+
+def _outputs(model, params, excitation, t, states) -> np.ndarray:
+    """Every output on the grid ``t`` from the states (no actuator force)."""
+    pvec = model.param_vector(params)
+    W = model.excitation_samples(excitation, t, params)
+    return np.array(model.h.map(len(t))(states, np.zeros((model.u.numel(), len(t))), W,
+                                        np.tile(pvec[:, None], (1, len(t)))))
 
 
 def observed_order(dts, errors, floor: float) -> tuple[float, list[int]]:
@@ -115,30 +204,38 @@ def observed_order(dts, errors, floor: float) -> tuple[float, list[int]]:
     return float(slope), best
 
 
-def run(config, levels: int = LEVELS) -> dict:
-    """Errors of RK4 and Euler on the ladder and their observed orders."""
+def run(config, levels: int = LEVELS, progress=None) -> dict:
+    """Errors of RK4 and Euler on the ladder and their observed orders.
+
+    Every run of the ladder integrates the same number of steps as the
+    finest one (its horizon is longer; only the first ``t_end`` is compared),
+    so one compiled rollout per method serves every dt. ``progress``
+    receives one line per finished run."""
+    say = progress or (lambda line: None)
     dts = ladder(config, levels)
     rows, summary = [], {}
     t_fine = dts[-1] * np.arange(int(np.ceil(config.t_end / dts[-1] - 1e-9)) + 1)
-    y_ref_fine, ref_name = reference(config, t_fine)
-    scale = np.abs(y_ref_fine).max()
+    say(f"reference on {t_fine.size - 1:,} steps of {dts[-1]:.4g} s")
+    y_ref_fine, ref_name, ref_error = reference(config, t_fine)
+    say(f"reference: {ref_name} (its own error about {ref_error:.2g} m)")
+    n_fine = t_fine.size - 1
     for method in METHODS:
         errors = []
         for dt in dts:
-            sim = config.simulation(method=method, dt=dt, compile=False)
             stride = int(round(dt / dts[-1]))
-            y_ref = y_ref_fine[:, ::stride][:, :len(sim.t)]
+            sim = Simulation(config.model, config.excitation, n_fine * dt, dt, method)
+            n = int(np.ceil(config.t_end / dt - 1e-9)) + 1
+            y_ref = y_ref_fine[:, ::stride][:, :n]
             traj = sim.run(config.params)
-            err = float(np.abs(traj.output(config.model.roles["displacement"]) - y_ref).max())
+            err = float(np.abs(traj.output(config.model.roles["displacement"])[..., :n] - y_ref).max())
             errors.append(err)
             rows.append({"method": method, "dt": dt, "max_abs_error": err})
-        floor = max(100 * np.finfo(float).eps * np.sqrt(len(t_fine)),
-                    0.0 if ref_name == "closed form" else 10 * REFERENCE_RTOL) * max(scale, 1e-300)
-        order, used = observed_order(dts, errors, floor)
+            say(f"{LABELS[method]} dt = {dt:.4g} s: max |error| = {err:.3e} m")
+        order, used = observed_order(dts, errors, 10 * ref_error)
         summary[method] = {"observed_order": order, "expected_order": ORDER[method],
                            "fit_dt": [float(dts[i]) for i in used],
                            "errors": {f"{dt:.6g}": e for dt, e in zip(dts, errors)}}
-    return {"reference": ref_name, "model": config.model.kind, "excitation": config.excitation.kind,
+    return {"reference": ref_name, "reference_error": ref_error, "model": config.model.kind, "excitation": config.excitation.kind,
             "t_end": config.t_end, "dt": [float(d) for d in dts], "methods": summary,
             "breakpoints_on_grid": on_grid(config.excitation.breakpoints, config.dt),
             "table": pd.DataFrame(rows)}
@@ -168,13 +265,45 @@ def plot(result: dict):
     return fig
 
 
+class ValidateResult(Result):
+    """What ``susopt validate`` reports: the error ``table`` (method, dt,
+    max_abs_error), the observed order per method (``methods``) and the
+    reference used."""
+
+    command = "validate"
+
+    def __init__(self, summary: dict):
+        self.summary = summary
+        self.table = summary["table"]
+        self.methods, self.reference = summary["methods"], summary["reference"]
+
+    def to_frame(self):
+        return self.table
+
+    def plot(self) -> dict:
+        return {"validation": plot(self.summary)}
+
+    def _write(self, folder):
+        folder.csv("validation.csv", self.table)
+        folder.json("validation.json", {**{k: v for k, v in self.summary.items() if k != "table"},
+                                        "units": {"t_end": "s", "dt": "s", "errors": "m", "reference_error": "m",
+                                                  "fit_dt": "s", "observed_order": "–"}})
+        folder.figure("validation.png", plot(self.summary))
+
+
+def validate(config, levels: int = LEVELS, progress=None) -> ValidateResult:
+    """RK4 and Euler of ``config`` (a path, a dict of tables or a Config)
+    against the reference over a ladder of ``levels`` time steps."""
+    from .config import load
+    return ValidateResult(run(load(config), levels, progress))
+
+
 def cli(config, out, args) -> int:
-    result = run(config)
-    io.write_csv(result["table"], out / "validation.csv")
-    io.write_json({k: v for k, v in result.items() if k != "table"}, out / "validation.json")
-    io.save_figure(plot(result), out / "validation.png")
-    for method, info in result["methods"].items():
+    """``susopt validate``: validation.csv/.json/.png in ``out``, progress on stderr."""
+    result = validate(config, progress=lambda line: print(f"susopt validate: {line}", file=sys.stderr))
+    result.save(out)
+    for method, info in result.methods.items():
         print(f"{method}: observed order {info['observed_order']:.3f} "
-              f"(expected {info['expected_order']}), reference: {result['reference']}")
+              f"(expected {info['expected_order']}), reference: {result.reference}")
     print(f"wrote {out}/validation.csv, validation.json, validation.png", file=sys.stderr)
     return 0

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import textwrap
 
 import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")  # tests draw figures without a screen, as the CLI does
 
 from susopt.cli import main
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import susopt
-from susopt.control import LQR, MPC, ClosedLoop, Passive, SuperTwisting, skyhook
+from susopt.controllers import LQR, MPC, ClosedLoop, Passive, SuperTwisting, skyhook
 from susopt.models import build
 
 BUMP = susopt.roads.make("bump", height=0.05, length=2.0, speed=10.0, start=0.2)

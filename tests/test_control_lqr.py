@@ -5,8 +5,8 @@ import pytest
 import scipy.linalg as sl
 
 import susopt
-from susopt.control import LQR, ClosedLoop
-from susopt.control.linear import care, dare, discretise, performance
+from susopt.controllers import LQR, ClosedLoop
+from susopt.controllers.linear import care, dare, discretise, performance
 from susopt.models import build
 
 WEIGHTS = {"body_acceleration": 1.0, "suspension_travel": 1e4, "tire_deflection": 1e5, "force": 1e-6}

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import susopt
-from susopt.control import MPC, ClosedLoop
-from susopt.control.linear import discretise, lqr_gain, performance
+from susopt.controllers import MPC, ClosedLoop
+from susopt.controllers.linear import discretise, lqr_gain, performance
 from susopt.models import build
 
 WEIGHTS = {"body_acceleration": 1.0, "suspension_travel": 1e4, "tire_deflection": 1e5, "force": 1e-6}
@@ -90,7 +90,7 @@ def test_preview_bounds_use_the_discretised_road():
 
 def test_config_mpc_with_preview_meets_the_targets():
     config = susopt.load("configs/control_quarter_car.toml")
-    by_name = {c.name: c for c in susopt.control.section(config)}
+    by_name = {c.name: c for c in susopt.controllers.section(config)}
     sim = config.simulation(compile=False)
     passive = ClosedLoop(by_name["passive"], sim, config.params, compile=False).run().metrics()
     mpc = by_name["mpc"]

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import susopt
-from susopt.control import ClosedLoop, MRSkyhook, groundhook, hybrid, passive_dampers, skyhook
-from susopt.control.mr_damper import MRDamper
+from susopt.controllers import ClosedLoop, MRSkyhook, groundhook, hybrid, passive_dampers, skyhook
+from susopt.controllers.mr_damper import MRDamper
 from susopt.models import build
 
 ROADS = {

@@ -3,7 +3,7 @@
 import numpy as np
 
 import susopt
-from susopt.control import ClosedLoop, SuperTwisting, skyhook
+from susopt.controllers import ClosedLoop, SuperTwisting, skyhook
 from susopt.models import build
 
 BUMP = susopt.roads.make("bump", height=0.05, length=2.0, speed=10.0, start=0.2)

@@ -3,9 +3,9 @@
 import numpy as np
 import pandas as pd
 
-from susopt import frequency, roads
+from susopt import freqresp, roads
 from susopt.models import half_car, quarter_car
-from susopt.simulate import Simulation
+from susopt.simulation import Simulation
 
 
 def quarter_car_closed_form(v, f):
@@ -22,7 +22,7 @@ def quarter_car_closed_form(v, f):
 def test_quarter_car_matches_the_closed_form():
     model = quarter_car.build()
     f = np.logspace(-1, 2, 50)
-    fr = frequency.response(model, frequency=f)
+    fr = freqresp.response(model, frequency=f)
     zs, travel = quarter_car_closed_form(model.param_dict(), f)
     np.testing.assert_allclose(fr("body_displacement", "road"), zs, rtol=1e-10)
     np.testing.assert_allclose(fr("suspension_travel", "road"), travel, rtol=1e-10)
@@ -36,7 +36,7 @@ def test_half_car_with_dynamic_index_one_is_two_delayed_quarter_cars():
     a, b, m = v["front_axle_distance"], v["rear_axle_distance"], v["sprung_mass"]
     v["pitch_inertia"] = m * a * b
     speed, f = 15.0, np.logspace(-1, 1.5, 40)
-    fr = frequency.response(model, v, f, speed=speed)
+    fr = freqresp.response(model, v, f, speed=speed)
     delay = (a + b) / speed
     for axle, share, shift in (("front", b / (a + b), 1.0), ("rear", a / (a + b), np.exp(-2j * np.pi * f * delay))):
         qv = {"sprung_mass": m * share, "unsprung_mass": v[f"{axle}_unsprung_mass"],
@@ -55,7 +55,7 @@ def test_steady_sine_response_of_the_simulation_has_the_predicted_amplitude():
     traj = sim.run()
     last = traj.t > 12.0 - 2 / f0  # two periods after about 20 body time constants
     amplitude = 0.5 * np.ptp(traj.output("body_acceleration")[last])
-    predicted = 0.01 * abs(frequency.response(model, frequency=[f0])("body_acceleration", "road")[0])
+    predicted = 0.01 * abs(freqresp.response(model, frequency=[f0])("body_acceleration", "road")[0])
     np.testing.assert_allclose(amplitude, predicted, rtol=2e-3)  # sampling of the peak: 1 ms of 500 ms
 
 
@@ -76,7 +76,7 @@ def test_full_car_left_and_right_tracks():
     from susopt.models import full_car
     model = full_car.build()
     f = np.logspace(-1, 1.5, 30)
-    fr = frequency.response(model, {"seat_y": 0.0}, f, speed=20.0)
+    fr = freqresp.response(model, {"seat_y": 0.0}, f, speed=20.0)
     assert fr.inputs[:3] == ("road", "road_left", "road_right")
     for out in ("body_acceleration", "roll", "seat_acceleration", "suspension_travel_rear_right"):
         np.testing.assert_allclose(fr(out, "road_left") + fr(out, "road_right"), fr(out, "road"),

@@ -6,7 +6,7 @@ import pytest
 from susopt import roads
 from susopt.models import full_car, half_car
 from susopt.models.base import GRAVITY
-from susopt.simulate import Simulation
+from susopt.simulation import Simulation
 
 from test_half_car import energy_model, textbook_modes
 

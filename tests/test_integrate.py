@@ -19,7 +19,7 @@ from susopt import roads
 from susopt.compile import Evaluator, compiler
 from susopt.integrate import rollout, stability_limit, stage_samples, stage_times, step_function
 from susopt.models import build
-from susopt.simulate import Simulation
+from susopt.simulation import Simulation
 
 M, K = 1.5, 20.0
 C_CRIT = 2 * math.sqrt(K * M)

@@ -24,7 +24,7 @@ from scipy.optimize import brentq
 
 from susopt import metrics, roads
 from susopt.models import build
-from susopt.simulate import Simulation
+from susopt.simulation import Simulation
 
 ZETA, OMEGA = 0.3651483716701107, 3.651483716701107  # the seed: m 1.5, c 4, k 20
 DT = 1e-3

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from susopt import sweep as S
+from susopt import sweeps as S
 from susopt.config import load
 from susopt.errors import ConfigError
 from susopt.models import build

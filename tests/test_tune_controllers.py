@@ -1,7 +1,7 @@
 """susopt tune of controller parameters (susopt.control_tuning).
 
 References are independent of the tuner: closed loops built here from
-scratch (``susopt.control.skyhook``, ``MPC``, ``LQR``) and run with
+scratch (``susopt.controllers.skyhook``, ``MPC``, ``LQR``) and run with
 :meth:`ClosedLoop.run`, measured with :meth:`Result.metrics`; central finite
 differences of those runs for the sensitivities; 60-point gain grids,
 refined locally, for optimality.
@@ -20,7 +20,7 @@ import pytest
 
 import susopt
 from susopt import cli, tuning
-from susopt.control import LQR, MPC, ClosedLoop, skyhook
+from susopt.controllers import LQR, MPC, ClosedLoop, skyhook
 
 SKYHOOK = "configs/tune_skyhook.toml"
 GAIN = "controllers.skyhook.gain"
@@ -80,7 +80,7 @@ def test_closed_loop_sensitivities_match_finite_differences(config, plain):
     """The NLP's outputs and their first/second derivatives in the gain equal
     the plain closed loop and its central differences."""
     spec = tuning.section(config)
-    ctrl = next(c for c in susopt.control.section(config) if c.name == "skyhook")
+    ctrl = next(c for c in susopt.controllers.section(config) if c.name == "skyhook")
     from susopt.control_tuning import Problem
     problem = Problem(config.simulation(compile=False), config.params, spec, config.band, "t", ctrl)
     base, traj = problem.evaluate(problem.params, full=True)
@@ -193,7 +193,7 @@ def test_mpc_weights_outer_loop_improves():
     assert all(0 < s["evaluations"] <= spec.max_evaluations for s in result.starts)
     assert result.solver["closed_loop_runs"] >= result.solver["evaluations"] + spec.samples
     assert result.feasible
-    weights = {**susopt.control.section(config)[0].weights,
+    weights = {**susopt.controllers.section(config)[0].weights,
                **{k.rsplit(".", 1)[1]: v for k, v in result.variables.items()}}
     mpc = MPC(dt=0.01, horizon=15, weights=weights, force_limit=2500.0, travel_limit=0.08)
     run = ClosedLoop(mpc, config.simulation(compile=False), config.params).run()
@@ -208,7 +208,7 @@ def test_mpc_weights_outer_loop_improves():
 def test_mpc_qp_rebuilt_only_when_weights_change():
     config = susopt.load("configs/tune_mpc.toml")
     from susopt.control_tuning import Problem
-    ctrl = susopt.control.section(config)[0]
+    ctrl = susopt.controllers.section(config)[0]
     problem = Problem(config.simulation(compile=False), config.params, tuning.section(config), config.band,
                       "t", ctrl)
     tuned = problem.controller  # a copy: the config's controller keeps its weights

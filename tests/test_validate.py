@@ -1,12 +1,15 @@
 """`susopt validate`: observed orders of RK4 and Euler against the references."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from susopt.cli import main
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 SDOF = """
 [model]
@@ -42,7 +45,7 @@ def test_sdof_orders_against_closed_form(tmp_path, c, forcing):
     assert (tmp_path / "out" / "validation.png").stat().st_size > 10_000
 
 
-def test_quarter_car_orders_against_dop853(tmp_path):
+def test_quarter_car_orders_against_the_exact_reference(tmp_path):
     cfg = tmp_path / "qc.toml"
     cfg.write_text("""
 [model]
@@ -57,9 +60,9 @@ start = 0.5
 t_end = 2.0
 dt = 0.001
 """)
-    assert main(["validate", str(cfg), "--out", str(tmp_path)]) == 0
-    result = json.loads((tmp_path / "validation.json").read_text())
-    assert result["reference"].startswith("DOP853")
+    assert main(["validate", str(cfg), "--out", str(tmp_path / "out")]) == 0
+    result = json.loads((tmp_path / "out" / "validation.json").read_text())
+    assert result["reference"].startswith("exact exponential") and result["reference_error"] < 1e-12
     assert abs(result["methods"]["rk4"]["observed_order"] - 4) <= 0.3
     assert abs(result["methods"]["euler"]["observed_order"] - 1) <= 0.15
     assert result["methods"]["rk4"]["errors"]["0.001"] <= 1e-7
@@ -72,3 +75,17 @@ def test_step_between_grid_points_is_flagged(tmp_path, capsys):
     assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err
     assert "susopt: warning: the step at 0.5005 s falls between grid points" in err
+
+
+def test_exponential_reference_agrees_with_dop853():
+    """Two independent references of the quarter car over a bump: the exact
+    exponential integrator and SciPy's DOP853 at rtol 1e-12."""
+    import numpy as np
+
+    from susopt import validation
+    from susopt.config import load
+    config = load(CONFIGS / "quarter_car.toml")
+    t = np.arange(0.0, 1.5 + 1e-12, 1e-4)
+    exact = validation.exponential(config.model, config.params, config.excitation, t, validation.GAUSS_NODES)
+    dop = validation.variable_step(config.model, config.params, config.excitation, t)
+    assert np.abs(exact - dop).max() < 1e-8 * np.abs(dop).max()  # DOP853 rtol 1e-12 over 15,000 steps

@@ -3,7 +3,7 @@
 Python API::
 
     import susopt
-    from susopt.control import ClosedLoop, MPC
+    from susopt.controllers import ClosedLoop, MPC
     config = susopt.load("configs/control_quarter_car.toml")
     loop = ClosedLoop(MPC(force_limit=2500.0, travel_limit=0.08), config.simulation(compile=False),
                       config.params)
@@ -224,8 +224,6 @@ def comparison_figure(results, config):
     """Road, then four panels against time: primary displacement, body
     acceleration, suspension travel and actuator force (worst corner), one
     line per controller; travel and force limits dashed."""
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     first = results[0].trajectory
     roles = first.model.roles

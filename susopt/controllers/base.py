@@ -11,7 +11,7 @@ command into the actuator force at every integration stage:
 - :class:`VariableDamper`: the command is a damping coefficient (N s/m),
   clipped to ``[c_min, c_max]``; the force ``-c · v`` (``v`` the stroke
   velocity) can only dissipate;
-- ``susopt.control.mr_damper.MRDamper``: the command is the coil current.
+- ``susopt.controllers.mr_damper.MRDamper``: the command is the coil current.
 
 Because a semi-active force is computed from the stroke velocity at the
 plant's own rate, the controller rate cannot make it inject energy.
@@ -21,7 +21,7 @@ in the order of ``model.inputs``; travel = body corner minus wheel, positive
 in extension). Its force is positive when it pushes the body up and the wheel
 down, so the power it delivers is ``force · stroke velocity``.
 
-:class:`ClosedLoop` runs a controller on a :class:`susopt.simulate.Simulation`
+:class:`ClosedLoop` runs a controller on a :class:`susopt.simulation.Simulation`
 with RK4 (or Euler) at the simulation step. Controllers with a symbolic
 ``law`` (passive, sky/groundhook, MR damper, LQR, sliding mode) run as one
 CasADi Function: ``mapaccum`` over controller periods of (law, then
@@ -45,7 +45,7 @@ import numpy as np
 from ..compile import Evaluator, compiled
 from ..integrate import step_function
 from ..models.base import Model
-from ..simulate import Simulation, Trajectory
+from ..simulation import Simulation, Trajectory
 
 
 # -- actuators -----------------------------------------------------------------

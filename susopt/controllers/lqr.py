@@ -3,7 +3,7 @@
 Minimises Σ_k zᵀQz z + uᵀRu (``design = "discrete"``, default: the model
 discretised exactly at the controller sample time, DARE) or
 ∫ zᵀQz z + uᵀRu dt (``"continuous"``, CARE), z the weighted performance
-outputs of :mod:`susopt.control.linear` (body acceleration, travel, tyre
+outputs of :mod:`susopt.controllers.linear` (body acceleration, travel, tyre
 deflection, …; cross terms from the direct feedthrough of the force into the
 body acceleration are included). The law u = −K x is saturated at
 ``force_limit`` (N); K is its tunable parameter.

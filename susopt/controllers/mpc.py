@@ -2,7 +2,7 @@
 
 Prediction model: the model's state space (CasADi Jacobians) discretised
 exactly at the controller sample time T (zero-order hold on the force,
-first-order hold on the road, :func:`susopt.control.linear.discretise`):
+first-order hold on the road, :func:`susopt.controllers.linear.discretise`):
 ``x_{k+1} = Ad x_k + Bd u_k + L0 w_k + L1 w_{k+1}``. With ``preview`` the
 road is known at the N + 1 samples of the horizon; without, the current
 sample is held over the horizon.
@@ -15,7 +15,7 @@ z_0..z_{N−1}, s_1..s_N]):
          |u_k| <= force_limit                     (hard)
          |g_k| <= limit + s_k,  s_k >= 0,  k = 1..N  (soft)
 
-z are the weighted outputs (:mod:`susopt.control.linear`), g the travel
+z are the weighted outputs (:mod:`susopt.controllers.linear`), g the travel
 (``travel_limit``, m) and tyre-load-ratio (``tire_load_limit``) outputs,
 P the DARE solution of the same stage cost (``terminal = "dare"``; "none"
 for no terminal cost). The L1 penalty is exact: for ρ above the largest

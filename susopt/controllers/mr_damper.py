@@ -19,7 +19,7 @@ identified on a specific device; eta = 190 1/s is Spencer et al.'s current
 filter rate.
 
 The controller asks for the continuous skyhook force F_d = −c_sky v_s (or the
-hybrid law of :mod:`susopt.control.skyhook`) and inverts the model at the
+hybrid law of :mod:`susopt.controllers.skyhook`) and inverts the model at the
 measured stroke velocity: i = (|F_d| − c0_a|v| − fc_a tanh(|v|/v_ref)) /
 (c0_b |v| + fc_b tanh(|v|/v_ref)) clipped to [0, i_max] where F_d · v < 0,
 else i = 0.
