@@ -151,22 +151,28 @@ class Sine(Excitation):
 
 
 def make(kind: str, **values) -> Excitation:
-    """Excitation of ``kind`` (one of ``KINDS``) from keyword values."""
-    if kind == "none":
-        return Excitation()
-    if kind == "step":
-        return Step(height=values.get("height", 0.05), start=values.get("start", 0.0),
-                    speed=values.get("speed", 10.0))
-    if kind in ("bump", "three_bump"):
-        return Bump(kind=kind, height=values.get("height", 0.05), start=values.get("start", 0.0),
-                    length=values.get("length", 2.0), speed=values.get("speed", 10.0),
-                    count=1 if kind == "bump" else 3, gap=values.get("gap", 0.0))
-    if kind == "sine":
-        return Sine(height=values.get("height", 0.05), start=values.get("start", 0.0),
-                    speed=values.get("speed", 10.0), frequency=values.get("frequency", 1.0))
-    if kind == "iso8608":
-        return Iso8608(**values)
-    raise ValueError(f"unknown excitation kind {kind!r}")
+    """Excitation of ``kind`` (one of ``KINDS``) from keyword values (defaults:
+    height 0.05 m, start 0 s, speed 10 m/s, length 2 m, frequency 1 Hz)."""
+    if kind not in _MAKERS:
+        raise ValueError(f"unknown excitation kind {kind!r}")
+    return _MAKERS[kind](**values)
+
+
+def _deterministic(cls, **fixed):
+    def make_one(height=0.05, start=0.0, speed=10.0, **values):
+        return cls(height=height, start=start, speed=speed, **fixed, **values)
+    return make_one
+
+
+_MAKERS = {
+    "none": lambda: Excitation(),
+    "step": _deterministic(Step),
+    "bump": _deterministic(Bump, kind="bump", count=1),
+    "three_bump": _deterministic(Bump, kind="three_bump", count=3),
+    "sine": _deterministic(Sine),
+    "iso8608": lambda **values: Iso8608(**values),
+}
+"""Road kind -> constructor from config values (a road is one class and one entry here)."""
 
 
 # -- ISO 8608 random road profiles -----------------------------------------------------------

@@ -56,6 +56,9 @@ SEAT_PARAMS = (
     Param("seat_x", -0.25, "m", "seat position ahead of the centre of gravity", None),
     Param("seat_y", 0.37, "m", "seat position left of the centre of gravity", None),
 )
+KIND = "full_car"
+"""The ``[model] kind``."""
+
 PARAMS = VEHICLE_PARAMS + SEAT_PARAMS
 
 CORNERS = (

@@ -24,6 +24,9 @@ import numpy as np
 from .base import Model, Param
 from .lagrange import Corner, vehicle
 
+KIND = "half_car"
+"""The ``[model] kind``."""
+
 PARAMS = (
     Param("sprung_mass", 1200.0, "kg", "body (sprung) mass m"),
     Param("pitch_inertia", 2100.0, "kg m^2", "body pitch inertia I_yy about the centre of gravity"),

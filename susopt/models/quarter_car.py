@@ -18,6 +18,9 @@ import numpy as np
 
 from .base import GRAVITY, Model, Param, symbols
 
+KIND = "quarter_car"
+"""The ``[model] kind``."""
+
 PARAMS = (
     Param("sprung_mass", 300.0, "kg", "body (sprung) mass m_s"),
     Param("unsprung_mass", 60.0, "kg", "wheel (unsprung) mass m_u"),

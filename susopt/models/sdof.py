@@ -14,6 +14,9 @@ import numpy as np
 
 from .base import Model, Param, symbols
 
+KIND = "sdof"
+"""The ``[model] kind``."""
+
 PARAMS = (
     Param("mass", 1.5, "kg", "oscillating mass a"),
     Param("damping", 4.0, "N s/m", "viscous damping b", "nonnegative"),
