@@ -11,7 +11,6 @@ one way (config -> model -> rollout -> job -> result -> files).
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +22,7 @@ from . import budget, roads
 from .errors import ConfigError
 from .integrate import METHODS, stability_limit
 from .models import REGISTRY, Model, build
-from .schema import REQUIRED, Key, Table, finite_range, hint, positive, register
+from .schema import REQUIRED, Key, Table, positive, register
 
 JOB_SECTIONS = ("controllers", "tune", "sweep", "identify")
 """Top-level tables read by the jobs (names only: their parsers live with the jobs)."""
@@ -43,11 +42,12 @@ METRICS = register(
 TOP = register("", "Top level of a config file.",
                Key("name", "str", None, doc="label of the run in titles and outputs (default: the file stem)"))
 
+
 @dataclass
 class Config:
     """A validated config: the model with its parameter values, the
-    excitation, the time grid and the raw tables of the other sections
-    (``sections[name]``, the value returned by that section's parser)."""
+    excitation, the time grid, the raw job tables (``tables``) and the ones
+    parsed so far (``sections``, see :meth:`section`)."""
 
     path: Path
     name: str
@@ -59,7 +59,6 @@ class Config:
     method: str
     band: float = 0.02
     sections: dict[str, Any] = field(default_factory=dict)
-
     tables: dict[str, dict] = field(default_factory=dict)
 
     @property
@@ -97,7 +96,7 @@ def load(source) -> Config:
         path = Path(source)
         data = _read(path)
     top = Table(data, path)
-    name = top.get("name", path.stem, "str")
+    name = TOP.key("name").read(top) or path.stem
     model_table = top.table("model", required=True)
     model, params = _model(model_table)
 

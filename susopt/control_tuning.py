@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from . import nlp as _nlp
-from .config import hint
+from .schema import hint
 from .tuning import _Problem
 
 PREFIX = "controllers."

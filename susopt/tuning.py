@@ -459,7 +459,7 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     them on stderr). Returns a :class:`TuneResult`; the reported metrics come
     from re-simulations with the plain metric functions only.
     """
-    from .config import Table
+    from .schema import Table
     t_start = time.perf_counter()
     if config is not None:
         simulation = simulation or config.simulation()

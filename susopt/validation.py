@@ -24,7 +24,14 @@ from .results import Result
 from .simulation import Simulation
 
 LEVELS = 8
-"""Number of time steps in the ladder (each half the previous)."""
+"""Most time steps in the ladder (each half the previous)."""
+
+MIN_LEVELS = 5
+"""Fewest time steps in the ladder."""
+
+MAX_REFERENCE_STEPS = 200_000
+"""The ladder stops before its finest step would need more steps than this
+over the horizon (unless it would then be shorter than MIN_LEVELS)."""
 
 REFERENCE_RTOL = 1e-12
 LABELS = {"rk4": "RK4", "euler": "Euler"}
@@ -40,7 +47,9 @@ def ladder(config, levels: int = LEVELS) -> np.ndarray:
     keeps both methods well inside their stability limits (half the limit),
     resolves the excitation (20 samples per feature) and keeps the
     excitation's non-smooth points on the grid (off the grid, the jump costs
-    any one-step method its order)."""
+    any one-step method its order); ``levels`` of them at most, fewer when the
+    finest would exceed :data:`MAX_REFERENCE_STEPS` steps (never fewer than
+    :data:`MIN_LEVELS`)."""
     eigs = config.model.eigenvalues(config.params)
     limit = 0.5 * min(stability_limit(eigs, m) for m in METHODS)
     feature = config.excitation.feature_time
@@ -51,7 +60,8 @@ def ladder(config, levels: int = LEVELS) -> np.ndarray:
         if 2 * dt0 > limit or not on_grid(config.excitation.breakpoints, 2 * dt0):
             break
         dt0 *= 2
-    return dt0 / 2.0 ** np.arange(levels)
+    fit = int(np.floor(np.log2(MAX_REFERENCE_STEPS * dt0 / config.t_end))) + 1
+    return dt0 / 2.0 ** np.arange(max(min(levels, fit), MIN_LEVELS))
 
 
 def reference(config, t: np.ndarray) -> tuple[np.ndarray, str, float]:
