@@ -9,9 +9,9 @@ front. :func:`tune` runs the global search:
 2. ``samples`` candidate designs (a coarse grid, or a Latin hypercube beyond
    three variables) are simulated with the compiled rollout and ranked with
    the plain metric functions (feasible first, then by objective);
-3. IPOPT (:class:`susopt.nlp.TuningNLP`, built once) runs from the best
+3. IPOPT (:class:`susopt.problem.Problem` on :class:`susopt.nlp.TuningNLP`, built once) runs from the best
    ``starts`` distinct candidates; a settling-time objective is solved lobe by
-   lobe (see :func:`_lobe`) until the last band crossing stops moving to an
+   lobe (see :func:`susopt.problem._lobe`) until the last band crossing stops moving to an
    earlier lobe;
 4. every result is re-simulated with :meth:`Simulation.run` and measured with
    :meth:`Trajectory.metrics`: only those numbers are reported and compared.
@@ -33,11 +33,10 @@ import numpy as np
 from . import metrics as _metrics
 from . import nlp as _nlp
 from .schema import hint
-from .errors import ConfigError, SolverError
+from .errors import SolverError
 
-CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Nelder_Mead_Converged")
-FEASIBILITY = 1e-6
-"""Relative tolerance on an upper limit of the re-simulated design."""
+from .problem import CONVERGED, FEASIBILITY, Problem
+from .results import Result
 
 
 @dataclass(frozen=True)
@@ -121,6 +120,7 @@ def parse(table, config) -> Spec:
     if not variables and not extra:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
     _check_disturbance(sub, config, variables)
+    _check_box(sub, config, variables)
     variables.update(extra)
 
     sub = table.table("constraints")
@@ -144,11 +144,75 @@ def parse(table, config) -> Spec:
                        f"must be between 1 and 50, got {v!r}")
     samples = table.get("samples", 49, "int", check=lambda v: None if starts <= v <= 100000 else
                         f"must be between starts ({starts}) and 100000, got {v!r}")
+    steps = samples * round(config.t_end / config.dt)
+    if steps > SEARCH_STEPS:
+        raise table.error("samples", f"{samples} candidate designs x {round(config.t_end / config.dt)} time "
+                          f"steps = {steps:.3g} integration steps, beyond the search budget of "
+                          f"{SEARCH_STEPS:.3g}; use samples <= {max(starts, SEARCH_STEPS // round(config.t_end / config.dt))}")
     evaluations = table.get("max_evaluations", 60, "int", check=lambda v: None if 2 <= v <= 100000 else
                             f"must be between 2 and 100000, got {v!r}") if controller else 60
     table.finish()
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
                 evaluations)
+
+
+SEARCH_STEPS = 200_000_000
+"""Budget of the coarse search: candidate designs x time steps (about 3 minutes
+of plain simulation of a quarter car at 1 µs per step)."""
+
+BOX_INTERIOR = 8
+"""Interior points (seeded Latin hypercube) checked besides the box corners."""
+
+
+def box_points(n: int) -> np.ndarray:
+    """Scaled points of the design box [0, 1]^n whose stability is checked:
+    every corner (beyond eight variables, 256 corners picked by a seeded Latin
+    hypercube) and :data:`BOX_INTERIOR` interior points. The fastest modes of
+    a box of masses, stiffnesses and dampings lie at its corners."""
+    from scipy.stats import qmc
+    corners = np.array(np.meshgrid(*[[0.0, 1.0]] * n, indexing="ij")).reshape(n, -1).T
+    if len(corners) > 256:
+        corners = np.round(qmc.LatinHypercube(d=n, seed=1).random(256))
+    return np.vstack([corners, qmc.LatinHypercube(d=n, seed=0).random(BOX_INTERIOR)])
+
+
+def _check_box(sub, config, variables):
+    """The integrator must be stable over the whole box, not only at the
+    nominal point: a corner beyond the step's stability limit (e.g. a 1e9 N/m
+    tyre at dt = 1 ms) would make the search and IPOPT chase NaN. Checked at
+    the box corners and interior points before anything is computed; the
+    message names the variable whose bound alone breaks the limit (else the
+    corner) and the limit."""
+    from .integrate import stability_limit
+    if not variables:
+        return
+    model, names = config.model, list(variables)
+    lower, upper = (np.array([variables[n][k] for n in names]) for k in (0, 1))
+    label = {"rk4": "RK4", "euler": "explicit Euler"}[config.method]
+
+    def limit(values):
+        return stability_limit(model.eigenvalues(model.param_dict({**config.params, **values})), config.method)
+
+    worst = None
+    for z in box_points(len(names)):
+        values = dict(zip(names, lower + (upper - lower) * z))
+        h = limit(values)
+        if config.dt > h and (worst is None or h < worst[0]):
+            worst = (h, values)
+    if worst is None:
+        return
+    nominal = {n: float(np.clip(config.params[n], *variables[n])) for n in names}
+    for name in names:
+        for value in variables[name]:
+            h = limit({**nominal, name: value})
+            if config.dt > h:
+                unit = model.param(name).unit
+                raise sub.error(name, f"at {name} = {value:g} {unit} {label} is unstable at dt = {config.dt:g} s "
+                                f"(stability limit {h:.4g} s); narrow the bound or use simulation.dt < {h:.4g} s")
+    h, values = worst
+    at = ", ".join(f"{k} = {v:g} {model.param(k).unit}" for k, v in values.items())
+    raise sub.error(names[0], f"at {at} {label} is unstable at dt = {config.dt:g} s (stability limit "
+                    f"{h:.4g} s); narrow the box or use simulation.dt < {h:.4g} s")
 
 
 def _check_disturbance(sub, config, variables):
@@ -165,16 +229,13 @@ def _check_disturbance(sub, config, variables):
                 raise sub.error(name, "changes the road input (wheelbase delay); it cannot be a design variable")
 
 
-# -- the search -----------------------------------------------------------------
-
-MAX_ROUNDS = 6
-"""Settling-time objective: at most this many lobe-by-lobe IPOPT runs per start."""
-
+# -- the result -----------------------------------------------------------------
 
 @dataclass
-class TuneResult:
-    """Everything ``result.json`` reports (:meth:`as_dict`), plus the baseline
-    and tuned trajectories, the per-start records and the Pareto front."""
+class TuneResult(Result):
+    """What :func:`tune` returns: the numbers of ``result.json`` as attributes
+    (:meth:`as_dict`), the baseline and tuned trajectories, the per-start
+    records and the Pareto front. Nothing is written until :meth:`save`."""
 
     status: str
     variables: dict
@@ -185,7 +246,9 @@ class TuneResult:
     constraints: dict
     starts: list
     pareto: list | None
+    units: dict = field(default_factory=dict)
     trajectories: dict = field(repr=False, default_factory=dict)
+    figure_options: dict = field(repr=False, default_factory=dict)
 
     @property
     def feasible(self) -> bool:
@@ -196,301 +259,99 @@ class TuneResult:
                                              "solver", "constraints", "starts")}
         if self.pareto is not None:
             out["pareto"] = self.pareto
+        out["units"] = self.units
         return out
 
+    def to_frame(self):
+        """Baseline and tuned trajectories side by side (``trajectory.csv``):
+        column ``t``, then ``baseline_<column>`` and ``tuned_<column>``."""
+        import pandas as pd
+        base, tuned = (self.trajectories[k].frame() for k in ("baseline", "tuned"))
+        return pd.concat([base[["t"]], base.drop(columns="t").add_prefix("baseline_"),
+                          tuned.drop(columns="t").add_prefix("tuned_")], axis=1)
 
-def _band_ratio(trajectory, band: float) -> np.ndarray:
-    """r_k = (y_k − final)/(band · A) of the primary displacement: |r| > 1 is
-    outside the settling band."""
-    ctx = trajectory.context
-    return (trajectory.output(ctx.displacement[0]) - ctx.final[0]) / (band * ctx.amplitude[0])
+    def pareto_frame(self):
+        """The Pareto front (``pareto.csv``), or None without a front."""
+        import pandas as pd
+        return None if self.pareto is None else pd.DataFrame(self.pareto)
 
+    def plot(self) -> dict:
+        """Figures (not saved): ``comparison`` and, with a front, ``pareto``."""
+        figures = {"comparison": comparison_figure(self)}
+        if self.pareto:
+            figures["pareto"] = pareto_figure(self)
+        return figures
 
-def _onset_index(simulation) -> int:
-    """Last grid index at or before the excitation onset."""
-    return int(np.searchsorted(simulation.t, simulation.excitation.onset, side="right") - 1)
+    command = "tune"
 
-
-def _excess(trajectory, band: float, lobe) -> float:
-    """How far the lobe's extreme sample lies outside the band, in band units."""
-    r = _band_ratio(trajectory, band)[lobe["start"]:lobe["stop"] + 1]
-    return float(np.max(lobe["sign"] * r) - 1)
-
-
-def _lobe(trajectory, band: float, before: int | None = None):
-    """Window of the last band excursion of the primary displacement.
-
-    r_k = (y_k − final)/(band · A); the last sample K (``end``) with
-    |r_K| > 1 lies in a lobe of constant sign of r, samples ``start`` to
-    ``stop`` (the sign changes around it): its last crossing of the band edge
-    is the settling instant. Returns dict(sign, start, end, stop) or None when
-    the response never leaves the band, or is still outside it at the end.
-    ``before``: consider only the samples before this index (the lobe that
-    precedes a given one).
-    """
-    r = _band_ratio(trajectory, band)
-    n = r.size
-    r = r[:before]
-    outside = np.flatnonzero(np.abs(r) > 1)
-    if outside.size == 0 or outside[-1] == n - 1:
-        return None
-    end = int(outside[-1])
-    sign = float(np.sign(r[end]))
-    other = np.flatnonzero(np.sign(r) != sign)
-    ahead, behind = other[other < end], other[other > end]
-    return {"sign": sign, "start": int(ahead[-1] + 1) if ahead.size else 0, "end": end,
-            "stop": int(behind[0] - 1) if behind.size else min(r.size, n - 1) - 1}
+    def _write(self, folder) -> None:
+        """result.json, trajectory.csv, comparison.png (and pareto.csv, pareto.png)."""
+        folder.json("result.json", self.as_dict())
+        folder.csv("trajectory.csv", self.to_frame())
+        for name, fig in self.plot().items():
+            folder.figure(f"{name}.png", fig)
+        if self.pareto:
+            folder.csv("pareto.csv", self.pareto_frame())
 
 
-def _measure(trajectory, metric: str, band: float) -> float:
-    """One metric of :func:`susopt.metrics.summary`, by the same plain functions."""
-    from . import metrics
-    model = trajectory.model
-    if metric == _nlp.SETTLING:
-        ctx = trajectory.context
-        ts = metrics.settling_time(trajectory.t, trajectory.output(ctx.displacement), ctx.final,
-                                   ctx.amplitude, ctx.onset, band)
-        return float(np.max(ts))
-    role = _nlp.PEAK.get(metric) or _nlp.RMS[metric]
-    y = trajectory.output(model.roles[role])
-    if metric in _nlp.WEIGHTED:
-        from .comfort import weighted_rms
-        return float(weighted_rms(y, trajectory.simulation.dt).max())
-    return float((metrics.peak(y) if metric in _nlp.PEAK else metrics.rms(y)).max())
+# -- the search -----------------------------------------------------------------
 
+def _as_config(config, simulation, params, band, controllers):
+    """The :class:`susopt.config.Config` to tune: ``config`` itself, loaded
+    from a path, or the real config object of ``simulation`` and ``params``."""
+    import dataclasses
 
-class _Problem:
-    """One tuning problem: simulation, spec, scales, and the NLP built once."""
-
-    SOLVER = "ipopt"
-    FORMULATION = "single shooting, second-order sensitivity rollout"
-
-    def __init__(self, simulation, params, spec: Spec, band: float, file="<api>"):
-        self.sim, self.model, self.spec, self.band = simulation, simulation.model, spec, band
-        self.params = simulation.model.param_dict(params)
-        self.file = file
-        self.names = tuple(spec.variables)
-        self.lower = np.array([spec.variables[n][0] for n in self.names])
-        self.upper = np.array([spec.variables[n][1] for n in self.names])
-        self.metrics = tuple(dict.fromkeys([*spec.objective, *spec.constraints,
-                                            *([spec.pareto[0]] if spec.pareto else [])]))
-        self._nlp = None
-
-    def design(self, z) -> dict:
-        return {**self.params, **dict(zip(self.names, self.lower + (self.upper - self.lower) * np.asarray(z)))}
-
-    def evaluate(self, params, full: bool = False):
-        """Plain simulation of a full parameter dict and its metrics: all of
-        :meth:`Trajectory.metrics` when ``full``, else only the problem's
-        metrics, computed with the same plain functions (faster for search)."""
-        import warnings
-        trajectory = self.sim.run(params)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # a candidate that never settles is ranked last
-            if full:
-                return trajectory.metrics(self.band), trajectory
-            return {m: _measure(trajectory, m, self.band) for m in self.metrics}, trajectory
-
-    def score(self, metrics, weights=None, limits=None):
-        """(objective, violation): the weighted sum of metric/scale and the
-        largest relative excess over an upper limit (0 when feasible)."""
-        weights = self.weights if weights is None else weights
-        limits = self.spec.constraints if limits is None else limits
-        value = sum(w * metrics[m] for m, w in weights.items())
-        excess = max([metrics[m] / lim - 1 for m, lim in limits.items()], default=0.0)
-        value = value if np.isfinite(value) else np.inf
-        excess = max(excess, 0.0) if np.isfinite(excess) else np.inf
-        return value, excess
-
-    def better(self, new, old, weights, limits) -> bool:
-        """``new`` ranks better than ``old`` by more than round-off (1e-9 relative)."""
-        (infeasible_new, a), (infeasible_old, b) = self.rank(new, weights, limits), self.rank(old, weights, limits)
-        if infeasible_new != infeasible_old:
-            return infeasible_old
-        return a < b - 1e-9 * max(abs(b), 1e-300) if np.isfinite(b) else np.isfinite(a)
-
-    def rank(self, metrics, weights=None, limits=None):
-        value, excess = self.score(metrics, weights, limits)
-        return (excess > FEASIBILITY, excess if excess > FEASIBILITY else value)
-
-    def set_scales(self, baseline, candidates):
-        """Each metric's scale: its baseline value (the DESIGN.md weighting);
-        for a single objective term or a constraint-only metric whose baseline
-        is 0 or undefined, the median over the candidates (conditioning only)."""
-        self.scales = {}
-        for m in self.metrics:
-            value = baseline[m]
-            if not (np.isfinite(value) and value > 0):
-                if m in self.spec.objective and len(self.spec.objective) > 1:
-                    raise ConfigError(self.file, f"tune.objective.{m}", f"the baseline design's {m} is "
-                                      f"{value!r}: it cannot normalise a weighted term; use it alone or "
-                                      "change the baseline parameters")
-                pool = np.array([c[m] for c in candidates], float)
-                pool = pool[np.isfinite(pool) & (pool > 0)]
-                value = float(np.median(pool)) if pool.size else 1.0
-            self.scales[m] = float(value)
-        self.weights = {m: w / self.scales[m] for m, w in self.spec.objective.items()}
-
-    @property
-    def nlp(self) -> _nlp.TuningNLP:
-        if self._nlp is None:
-            self._nlp = _nlp.TuningNLP(self.sim, self.params, self.names, self.lower, self.upper, self.metrics,
-                                       self.scales, self.band, window=self._window(), fine=self.fine)
-        return self._nlp
-
-    def set_fine(self, trajectories, level: float = 0.5, widen: int = 10):
-        """Samples that get an epigraph (or band) row of their own: around the
-        local extrema of the start designs' responses that reach ``level`` times
-        their peak (peak metrics), or lie between ``level`` and 1/``level``
-        times the band after the onset (settling time: lobes near the band
-        edge), widened by ``widen`` samples. Elsewhere one row covers several
-        samples (exact too, see :func:`susopt.nlp._extrema`), which keeps
-        IPOPT's linear algebra small; where two adjacent samples tie at an
-        optimum (the discrete peak), each has its own row and the NLP stays
-        smooth."""
-        def extrema(a):  # local maxima of abs along the last axis
-            a = np.abs(a)
-            top = np.zeros(a.shape, bool)
-            top[:, 1:-1] = (a[:, 1:-1] >= a[:, :-2]) & (a[:, 1:-1] >= a[:, 2:])
-            return a, top
-
-        def widened(mask):
-            return np.convolve(mask, np.ones(2 * widen + 1), "same") > 0
-
-        self.fine = {}
-        for m in self.metrics:
-            if m in _nlp.PEAK:
-                for name in self.model.roles[_nlp.PEAK[m]]:
-                    y, top = extrema(np.array([t.output(name) for t in trajectories]))
-                    self.fine[name] = widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0))
-            elif m == _nlp.SETTLING:
-                r, top = extrema(np.array([_band_ratio(t, self.band) for t in trajectories]))
-                top[:, :_onset_index(self.sim) + 1] = False
-                self.fine[m] = widened((top & (r >= level) & (r <= 1 / level)).any(axis=0))
-
-    def _window(self) -> int:
-        """Samples per coarse epigraph row: 0.4 of the shortest oscillation
-        period of the model over the box corners, so that two local peaks of
-        the same sign hardly ever share a row (1 to 100 samples)."""
-        corners = np.array(np.meshgrid(*[[0.0, 1.0]] * len(self.names))).reshape(len(self.names), -1).T
-        fastest = max(np.abs(self.model.eigenvalues(self.design(c)).imag).max() for c in corners)
-        return int(np.clip(2 * np.pi / max(fastest, 1e-12) / self.sim.dt / 2.5, 1, 100))
-
-    def candidates(self) -> np.ndarray:
-        """Scaled candidate designs: a grid for up to three variables, else a
-        Latin hypercube (seeded, reproducible)."""
-        n, count = len(self.names), self.spec.samples
-        if n <= 3:
-            q = max(2, int(round(count ** (1 / n))))
-            axes = [np.linspace(0.0, 1.0, q)] * n
-            return np.array(np.meshgrid(*axes, indexing="ij")).reshape(n, -1).T
-        rng = np.random.default_rng(0)
-        cells = np.array([rng.permutation(count) for _ in range(n)]).T
-        return (cells + rng.random((count, n))) / count
-
-    def solve(self, z0, metrics0, trajectory0, weights, limits, known=()):
-        """IPOPT from z0; the best re-simulated point and the run statistics.
-
-        A settling-time objective is solved lobe by lobe (:func:`_lobe`): the
-        NLP moves the last band crossing along its lobe, keeping the lobe
-        outside the band by a margin (``nlp.LOBE_MARGIN``: where a lobe
-        vanishes the crossing time has an infinite slope); when the lobe ends
-        up at that margin, the earlier lobe is tried with the whole later
-        response held inside the band. A run is kept only if the plain metrics
-        of its re-simulation rank better; the rounds stop when the point joins
-        one of the ``known`` results of earlier starts.
-        """
-        best = (z0, metrics0, trajectory0)
-        stats = {"status": "not run", "iterations": 0, "runs": 0}
-
-        def attempt(settle):
-            z, m, _ = best
-            scaled = {k: w * self.scales[k] for k, w in weights.items()}  # NLP terms are metric/scale
-            res = self.nlp.solve(z, self.params, scaled, limits, m, settle)
-            stats["runs"] += 1
-            stats["iterations"] += res["iterations"]
-            stats["status"] = res["status"]
-            m_new, traj_new = self.evaluate(self.design(res["z"]))
-            if self.better(m_new, m, weights, limits):
-                return res["z"], m_new, traj_new
-            return None
-
-        if _nlp.SETTLING not in weights:
-            best = attempt(None) or best
-            return best, stats
-        flat = {"sign": 1.0, "start": 0, "stop": _onset_index(self.sim), "lobe": False}
-
-        def at_margin(lobe):
-            return lobe is not None and _excess(best[2], self.band, lobe) <= 2 * _nlp.LOBE_MARGIN
-
-        window = None  # the lobe of the last run that improved
-        for _ in range(MAX_ROUNDS):
-            lobe = _lobe(best[2], self.band)
-            if lobe is None:
-                if best[1][_nlp.SETTLING] == 0:  # never leaves the band: keep it so
-                    best = attempt(flat) or best
-                break  # (or never settles within the horizon: no crossing to move)
-            improved = None
-            if not (window and window["start"] <= lobe["end"] <= window["stop"]):
-                improved = attempt(lobe)  # (else the crossing stayed on the lobe just optimised)
-                if improved:
-                    best, window = improved, lobe
-                lobe = _lobe(best[2], self.band)
-            if at_margin(lobe):  # try the earlier lobe, this one held inside the band
-                earlier = _lobe(best[2], self.band, before=lobe["start"]) or flat
-                jumped = attempt(earlier)
-                if jumped:
-                    best, window, improved = jumped, earlier, jumped
-            if improved is None or any(np.abs(best[0] - k).max() < 1e-4 for k in known):
-                break
-        return best, stats
+    from .config import Config, load
+    if config is not None:
+        config = config if isinstance(config, Config) else load(config)
+        if controllers is not None:  # a copy: the caller's config keeps its controllers
+            config = dataclasses.replace(config, sections={**config.sections, "controllers": list(controllers)})
+        return config
+    if simulation is None:
+        raise TypeError("tune() needs a config, or a simulation with spec")
+    model = simulation.model
+    return Config(Path("<api>"), "api", model, model.param_dict(params), simulation.excitation,
+                  float(simulation.t[-1]), simulation.dt, simulation.method,
+                  0.02 if band is None else band, sections={"controllers": list(controllers or [])})
 
 
 def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None = None,
          band: float | None = None, progress=None, controllers=None) -> TuneResult:
-    """Tune the design variables of ``config`` (a :class:`susopt.config.Config`
-    with a ``[tune]`` table), or of ``simulation`` with ``params`` and ``spec``
-    (a :class:`Spec` or a dict shaped like the ``[tune]`` table).
-    Controller variables (``controllers.<name>.<param>``, see
+    """Tune the design variables of ``config`` (a :class:`susopt.config.Config`,
+    or a path to its TOML file) by its ``[tune]`` table; or of ``simulation``
+    with ``params`` (model parameter values) and ``spec`` (a :class:`Spec` or
+    a dict shaped like the ``[tune]`` table, which also overrides the
+    config's). Controller variables (``controllers.<name>.<param>``, see
     :mod:`susopt.control_tuning`) refer to the config's ``[controllers]``, or
     to ``controllers`` (a list of :class:`susopt.controllers.Controller`).
 
     ``progress``: a callable receiving one line per start (the CLI prints
     them on stderr). Returns a :class:`TuneResult`; the reported metrics come
-    from re-simulations with the plain metric functions only.
+    from re-simulations with the plain metric functions only. Writes nothing.
     """
     from .schema import Table
     t_start = time.perf_counter()
-    if config is not None:
-        simulation = simulation or config.simulation()
-        params = config.params if params is None else params
-        band = config.band if band is None else band
-        spec = spec if spec is not None else section(config)
-        file = config.path
-    else:
-        file = "<api>"
-        band = 0.02 if band is None else band
+    config = _as_config(config, simulation, params, band, controllers)
+    simulation = simulation or config.simulation()
+    params = config.params if params is None else params
+    band = config.band if band is None else band
+    file = config.path
+    spec = spec if spec is not None else section(config)
     if isinstance(spec, dict):
-        shim = type("Shim", (), {"model": simulation.model, "params": simulation.model.param_dict(params),
-                                 "excitation": simulation.excitation, "dt": simulation.dt,
-                                 "t_end": simulation.t[-1], "path": getattr(config, "path", file),
-                                 "sections": {"controllers": controllers if controllers is not None else
-                                              (_controllers_of(config) if config is not None else [])}})()
-        spec = parse(Table(spec, file, "tune"), shim)
+        spec = parse(Table(spec, file, "tune"), config)
     if spec.controller:
         from . import control_tuning
-        pool = controllers if controllers is not None else control_tuning.controllers_of(config)
-        ctrl = next(c for c in pool if c.name == spec.controller)
+        ctrl = next(c for c in control_tuning.controllers_of(config) if c.name == spec.controller)
         problem = control_tuning.Problem(simulation, params, spec, band, file, ctrl)
     else:
-        problem = _Problem(simulation, params, spec, band, file)
+        problem = Problem(simulation, params, spec, band, file)
     say = progress or (lambda line: None)
 
     base_metrics, base_traj = problem.evaluate(problem.params, full=True)
     Z = problem.candidates()
-    evaluated = [problem.evaluate(problem.design(z)) for z in Z]
-    problem.set_scales(base_metrics, [m for m, _ in evaluated])
-    order = sorted(range(len(Z)), key=lambda i: problem.rank(evaluated[i][0]))
+    evaluated = [problem.evaluate(problem.design(z))[0] for z in Z]  # metrics only: bounded memory
+    problem.set_scales(base_metrics, evaluated)
+    order = sorted(range(len(Z)), key=lambda i: problem.rank(evaluated[i]))
     chosen = []
     spacing = 0.5 / max(1, round(len(Z) ** (1 / len(problem.names))) - 1)
     for i in order:
@@ -498,14 +359,15 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
             chosen.append(i)
         if len(chosen) == spec.starts:
             break
-    problem.set_fine([evaluated[i][1] for i in chosen])
+    runs = {i: problem.evaluate(problem.design(Z[i])) for i in chosen}
+    problem.set_fine([runs[i][1] for i in chosen])
     t_search = time.perf_counter() - t_start
     say(f"searched {len(Z)} candidate designs in {t_search:.2f} s; {problem.SOLVER} from the best {len(chosen)}")
 
     records, results = [], []
     for n, i in enumerate(chosen, 1):
         t0 = time.perf_counter()
-        (z, m, traj), stats = problem.solve(Z[i], *evaluated[i], problem.weights, spec.constraints,
+        (z, m, traj), stats = problem.solve(Z[i], *runs[i], problem.weights, spec.constraints,
                                             known=[r[0] for r in results])
         value, excess = problem.score(m)
         converged = stats["status"] in CONVERGED
@@ -530,10 +392,9 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     constraints = {m: {"limit": lim, "value": tuned[m], "satisfied": bool(tuned[m] <= lim * (1 + FEASIBILITY))}
                    for m, lim in spec.constraints.items()}
     status = "optimal" if feasible and records[best]["converged"] else ("feasible" if feasible else "infeasible")
+    variables = {k: problem.design(z)[k] for k in problem.names}
     return TuneResult(
-        status=status,
-        variables={k: problem.design(z)[k] for k in problem.names},
-        baseline=base_metrics, tuned=tuned,
+        status=status, variables=variables, baseline=base_metrics, tuned=tuned,
         objective={"baseline": problem.score(base_metrics)[0], "tuned": value,
                    "terms": {m: {"weight": w, "scale": problem.scales[m]} for m, w in spec.objective.items()}},
         solver={"name": problem.SOLVER, "formulation": problem.FORMULATION,
@@ -543,12 +404,9 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                 "search_time": t_search, "wall_time": time.perf_counter() - t_start,
                 **(_controller_summary(problem, records) if spec.controller else {})},
         constraints=constraints, starts=records, pareto=pareto,
-        trajectories={"baseline": base_traj, "tuned": tuned_traj})
-
-
-def _controllers_of(config):
-    from .control_tuning import controllers_of
-    return controllers_of(config)
+        units=_units(config, spec, variables, tuned),
+        trajectories={"baseline": base_traj, "tuned": tuned_traj},
+        figure_options=_figure_options(config, spec))
 
 
 def _controller_summary(problem, records) -> dict:
@@ -569,7 +427,29 @@ def _unit(config, name: str) -> str:
     return config.model.param(name).unit
 
 
-def _pareto(problem: _Problem, z_opt, tuned, candidates, evaluated, say) -> list:
+def _units(config, spec, variables, metrics) -> dict:
+    """The ``units`` map of result.json: design variables, metrics, the
+    objective (the metric's unit for a single term, else unit-free) and times."""
+    units = {k: _unit(config, k) for k in variables}
+    units.update({m: _metrics.unit(m) for m in metrics})
+    units["objective"] = _metrics.unit(next(iter(spec.objective))) if len(spec.objective) == 1 else "–"
+    units.update(wall_time="s", search_time="s", limit="unit of its metric", value="unit of its metric")
+    return units
+
+
+def _figure_options(config, spec) -> dict:
+    """What the figures need besides the numbers: the objective terms, the
+    limits, the front's metric and, in closed loop, the actuator's force limit."""
+    options = {"objective": dict(spec.objective), "limits": dict(spec.constraints),
+               "pareto": spec.pareto[0] if spec.pareto else None, "force_limit": None}
+    if spec.controller:
+        from .control_tuning import controllers_of
+        ctrl = next(c for c in controllers_of(config) if c.name == spec.controller)
+        options["force_limit"] = getattr(ctrl.actuator, "limit", np.inf)
+    return options
+
+
+def _pareto(problem: Problem, z_opt, tuned, candidates, evaluated, say) -> list:
     """ε-constraint front: minimise the objective subject to the constraints
     and ``metric <= ε``, for ε evenly spaced from the tuned design's value
     (the first point: the tuned design itself) down to the metric's own
@@ -581,10 +461,11 @@ def _pareto(problem: _Problem, z_opt, tuned, candidates, evaluated, say) -> list
     limits = problem.spec.constraints
     alone = {metric: 1.0 / problem.scales[metric]}
     m, traj = problem.evaluate(problem.design(z_opt))
-    order = sorted(range(len(candidates)), key=lambda i: problem.rank(evaluated[i][0], alone, limits))
+    order = sorted(range(len(candidates)), key=lambda i: problem.rank(evaluated[i], alone, limits))
     runs = [problem.solve(z_opt, m, traj, alone, limits)[0]]
     for i in order[:problem.spec.starts]:
-        runs.append(problem.solve(candidates[i], *evaluated[i], alone, limits, known=[r[0] for r in runs])[0])
+        runs.append(problem.solve(candidates[i], *problem.evaluate(problem.design(candidates[i])), alone, limits,
+                                  known=[r[0] for r in runs])[0])
     z_lo, m_lo, _ = min(runs, key=lambda r: problem.rank(r[1], alone, limits))
     front, z, status = [], z_opt, "tuned design"
     targets = np.linspace(tuned[metric], m_lo[metric], points)
@@ -605,64 +486,92 @@ def _pareto(problem: _Problem, z_opt, tuned, candidates, evaluated, say) -> list
     return front
 
 
-# -- command line ------------------------------------------------------------------
+# -- figures -----------------------------------------------------------------------
 
-def cli(config, out, args) -> int:
-    """``susopt tune CONFIG``: result.json, trajectory.csv, comparison.png
-    (and pareto.csv/.png); exit 3 when no start satisfies the constraints."""
-    import pandas as pd
+def _title(result) -> str:
+    """Tuned variables, the objective baseline -> tuned and each limited metric."""
+    def number(key, value):
+        unit = result.units.get(key, "")
+        return f"{value:.4g} {unit}".rstrip() if unit not in ("–", "") else f"{value:.4g}"
 
-    from . import io, plots
-    result = tune(config, progress=lambda line: print(f"susopt tune: {line}", file=sys.stderr))
-    out = Path(out)
-    io.write_json(result.as_dict(), out / "result.json")
-    base, tuned = (result.trajectories[k].frame() for k in ("baseline", "tuned"))
-    frame = pd.concat([base[["t"]], base.drop(columns="t").add_prefix("baseline_"),
-                       tuned.drop(columns="t").add_prefix("tuned_")], axis=1)
-    io.write_csv(frame, out / "trajectory.csv")
-    title = ", ".join(f"{k} = {v:.5g} {_unit(config, k)}".rstrip() for k, v in result.variables.items())
-    spec = section(config)
-    if spec.controller:  # closed loop: with the actuator force
-        from .control_tuning import comparison_figure, controllers_of
-        ctrl = next(c for c in controllers_of(config) if c.name == spec.controller)
-        figure = comparison_figure(result.trajectories, f"tuned: {title}", getattr(ctrl.actuator, "limit", np.inf))
+    design = ", ".join(f"{k} = {number(k, v)}" for k, v in result.variables.items())
+    parts = [f"objective {result.objective['baseline']:.4g} → {result.objective['tuned']:.4g}"]
+    for m in result.figure_options["objective"]:
+        parts.append(f"{m.replace('_', ' ')} {number(m, result.baseline[m])} → {number(m, result.tuned[m])}")
+    for m, c in result.constraints.items():
+        parts.append(f"{m.replace('_', ' ')} {number(m, c['value'])} (limit {number(m, c['limit'])})")
+    return f"{result.status}: {design}\n" + "; ".join(parts)
+
+
+def comparison_figure(result):
+    """Baseline against tuned response (closed loop: with the actuator force),
+    the upper limits of peak metrics drawn as dashed lines in their panel."""
+    from . import plots
+    options = result.figure_options
+    if options["force_limit"] is not None:
+        from .control_tuning import comparison_figure as closed_loop
+        fig = closed_loop(result.trajectories, "", options["force_limit"])
     else:
-        figure = plots.response(result.trajectories, title=f"tuned: {title}")
-    io.save_figure(figure, out / "comparison.png")
-    if result.pareto:
-        metric = spec.pareto[0]
-        io.write_csv(pd.DataFrame(result.pareto), out / "pareto.csv")
-        io.save_figure(_pareto_figure(result.pareto, metric, spec.objective),
-                       out / "pareto.png")
-    if not result.feasible:
-        broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
-                  for m, c in result.constraints.items() if not c["satisfied"]]
-        raise SolverError("no start satisfies the constraints; best design found: "
-                          + ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
-                          + "; violated: " + "; ".join(broken) + f"; written to {out}", "infeasible")
-    print(f"susopt tune: {result.status}: " + ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
-          + f"; objective {result.objective['baseline']:.6g} -> {result.objective['tuned']:.6g}; "
-          f"wrote {out}", file=sys.stderr)
-    return 0
+        fig = plots.response(result.trajectories)
+    for m, limit in options["limits"].items():
+        role = _nlp.PEAK.get(m)
+        unit, scale = plots.UNITS.get(role, (None, 1.0))
+        for ax in fig.axes:
+            if role in plots.TITLES and ax.get_ylabel().startswith(plots.TITLES[role] + " ["):
+                for sign in (1, -1):
+                    ax.axhline(sign * scale * limit, color="tab:red", ls=":", lw=1.2,
+                               label=f"limit: {m.replace('_', ' ')}" if sign > 0 else None)
+                ax.legend(fontsize=7, loc="upper right", ncol=2 if len(ax.lines) > 4 else 1)
+    fig.axes[0].set_title(_title(result), fontsize=9)
+    fig.tight_layout()
+    return fig
 
 
-def _pareto_figure(front, metric, objective):
+def pareto_figure(result):
     """The front: the objective (a single metric in its units, else the
-    weighted sum) against the ε-constrained metric."""
+    weighted sum) against the ε-constrained metric, with the baseline and
+    tuned designs marked and the metric's limit, if any, dashed."""
     import matplotlib.pyplot as plt
 
     from .plots import pretty
+    front, options = result.pareto, result.figure_options
+    metric, objective = options["pareto"], options["objective"]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     x = [p[metric] for p in front]
     if len(objective) == 1:
         (name,) = objective
         y, label = [p[name] for p in front], f"{pretty(name)} [{_metrics.unit(name)}]"
+        base, tuned = result.baseline[name], result.tuned[name]
     else:
         y, label = [p["objective"] for p in front], "objective: weighted sum of metric / baseline [–]"
-    ax.plot(x, y, "o-", lw=1.4)
+        base, tuned = result.objective["baseline"], result.objective["tuned"]
+    ax.plot(x, y, "o-", lw=1.4, label="front (ε-constraint)")
+    ax.plot(result.baseline[metric], base, "s", color="0.3", ms=8, label="baseline")
+    ax.plot(result.tuned[metric], tuned, "*", color="tab:red", ms=13, label="tuned")
+    if metric in options["limits"]:
+        ax.axvline(options["limits"][metric], color="tab:red", ls=":", lw=1.2, label=f"limit: {pretty(metric)}")
     ax.set_xlabel(f"{pretty(metric)} [{_metrics.unit(metric)}]")
     ax.set_ylabel(label)
-    ax.set_title("Pareto front (ε-constraint)")
+    ax.set_title(f"Pareto front: {label.split(' [')[0]} against {pretty(metric)}", fontsize=10)
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+# -- command line ------------------------------------------------------------------
+
+def cli(config, out, args) -> int:
+    """``susopt tune CONFIG``: load -> :func:`tune` -> :meth:`TuneResult.save`;
+    exit 3 (after saving) when no start satisfies the constraints."""
+    result = tune(config, progress=lambda line: print(f"susopt tune: {line}", file=sys.stderr))
+    result.save(out)
+    summary = ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
+    if not result.feasible:
+        broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
+                  for m, c in result.constraints.items() if not c["satisfied"]]
+        raise SolverError(f"no start satisfies the constraints; best design found: {summary}; violated: "
+                          + "; ".join(broken) + f"; written to {out}", "infeasible")
+    print(f"susopt tune: {result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "
+          f"{result.objective['tuned']:.6g}; wrote {out}", file=sys.stderr)
+    return 0
