@@ -334,7 +334,7 @@ class SweepResult:
 
     @property
     def frame(self) -> pd.DataFrame:
-        return pd.read_csv(self.out / "sweep.csv")
+        return pd.read_csv(self.out / "sweep.csv", float_precision="round_trip")
 
 
 class Progress:
@@ -567,7 +567,7 @@ def _analyse(path: Path, spec: SweepSpec, points: int, block: int = 100_000):
     metric."""
     keep, grid_axes = _plot_rows(spec, points)
     best, best_value, parts, sobol, start = {}, np.inf, [], [], 0
-    for frame in pd.read_csv(path, chunksize=block):
+    for frame in pd.read_csv(path, chunksize=block, float_precision="round_trip"):
         column = frame[spec.best].to_numpy()
         if np.isfinite(column).any() and np.nanmin(column) < best_value:
             i = int(np.nanargmin(column))
