@@ -1,0 +1,134 @@
+"""MkDocs hook: reference tables generated from the code, so they cannot drift.
+
+A page places a generated block with a marker line of its own:
+
+- ``<!-- susopt:cli -->``: every command of ``susopt.cli.parser()`` with its
+  usage, arguments and defaults, and the parser's epilog (exit codes).
+- ``<!-- susopt:params KIND -->``: the parameters of ``susopt.models.REGISTRY[KIND]``
+  (name, default, unit, admissible range, meaning).
+- ``<!-- susopt:table PATH -->``: the keys of the config table PATH (e.g.
+  ``simulation``, ``road.bump``) from the schema registry ``susopt.schema.SCHEMAS``
+  when that table is registered there; otherwise the page's hand-written table
+  that follows the marker, up to ``<!-- susopt:end -->``, is kept.
+- ``<!-- susopt:tables -->``: a section "Other tables" with every registered
+  table not placed by a ``susopt:table`` marker on any page (nothing when there
+  is none), so a newly registered table is listed without editing the docs.
+
+Run the build from the repository root (``python -m mkdocs build --strict``) so
+that the working tree's ``susopt`` is the one imported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+MARKER = re.compile(r"^<!-- susopt:(\w+)(?: ([\w.]+))? -->$", re.M)
+END = "<!-- susopt:end -->"
+MINIMUM = {"positive": "> 0", "nonnegative": ">= 0", None: "any finite value"}
+
+
+def _cell(value) -> str:
+    """A value as table cell text (pipes and angle brackets escaped, newlines joined)."""
+    return " ".join(str(value).split()).replace("|", "\\|").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def _code(value) -> str:
+    return "–" if value is None or value == "" else f"`{value!r}`" if isinstance(value, str) else f"`{value}`"
+
+
+def cli() -> str:
+    """Markdown for every command of the argparse parser."""
+    from susopt.cli import parser
+
+    ap = parser()
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    lines = [ap.description or "", "", "```", ap.format_usage().strip(), "```", ""]
+    for name, cmd in sub.choices.items():
+        lines += [f"## `susopt {name}`", "", cmd.description or "", "", "```",
+                  cmd.format_usage().strip(), "```", "",
+                  "| argument | default | meaning |", "|---|---|---|"]
+        for action in cmd._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            flag = ", ".join(action.option_strings) or action.dest.upper()
+            if action.option_strings and action.nargs != 0:
+                flag += f" {action.metavar or action.dest.upper()}"
+            default = "required" if action.required else _code(action.default)
+            lines.append(f"| `{flag}` | {default} | {_cell(action.help or '')} |")
+        lines.append("")
+    lines += ["## Exit codes and examples", "", "From `susopt --help`:", "", "```",
+              (ap.epilog or "").strip(), "```", ""]
+    return "\n".join(lines)
+
+
+def params(kind: str) -> str:
+    """Markdown table of a model kind's parameters."""
+    from susopt.models import REGISTRY
+
+    rows = ["| parameter | default | unit | admissible | meaning |", "|---|---|---|---|---|"]
+    for p in REGISTRY[kind].PARAMS:
+        rows.append(f"| `{p.name}` | {p.default:g} | {p.unit or '–'} | {MINIMUM[p.minimum]} "
+                    f"| {_cell(p.description)} |")
+    return "\n".join(rows)
+
+
+def schemas() -> dict:
+    """The config-table registry ``susopt.schema.SCHEMAS`` (empty until it exists)."""
+    try:
+        return dict(importlib.import_module("susopt.schema").SCHEMAS)
+    except (ImportError, AttributeError):
+        return {}
+
+
+def table(path: str, schema) -> str:
+    """Markdown for one registered config table: its doc and one row per key."""
+    keys = schema.keys.values() if isinstance(schema.keys, dict) else schema.keys
+    rows = [_cell(getattr(schema, "doc", "") or ""), "",
+            "| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
+    for key in keys:
+        rows.append(f"| `{key.name}` | {getattr(key, 'kind', '') or '–'} | {_code(getattr(key, 'default', None))} "
+                    f"| {getattr(key, 'unit', '') or '–'} | {_cell(getattr(key, 'doc', '') or '')} |")
+    return "\n".join(rows)
+
+
+def _placed(config) -> set[str]:
+    """Table paths placed by a ``susopt:table`` marker on any page."""
+    placed = set()
+    for page in Path(config["docs_dir"]).rglob("*.md"):
+        placed |= {m[2] for m in MARKER.finditer(page.read_text()) if m[1] == "table"}
+    return placed
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:
+    registry = schemas()
+    out, pos = [], 0
+    for match in MARKER.finditer(markdown):
+        what, arg = match[1], match[2]
+        if match.start() < pos:  # an end marker already consumed by its table
+            continue
+        out.append(markdown[pos:match.start()])
+        pos = match.end()
+        if what == "cli":
+            out.append(cli())
+        elif what == "params":
+            out.append(params(arg))
+        elif what == "table":
+            end = markdown.index(END, pos)
+            out.append(table(arg, registry[arg]) if arg in registry else markdown[pos:end].strip("\n"))
+            pos = end + len(END)
+        elif what == "tables":
+            rest = sorted(set(registry) - _placed(config))
+            out.append("\n\n".join(["## Other tables"] * bool(rest) +
+                                   [f"### `[{p}]`\n\n{table(p, registry[p])}" for p in rest]))
+        elif what != "end":
+            raise ValueError(f"{page.file.src_path}: unknown marker susopt:{what}")
+    out.append(markdown[pos:])
+    return "".join(out)
