@@ -8,8 +8,14 @@ A page places a generated block with a marker line of its own:
   (name, default, unit, admissible range, meaning).
 - ``<!-- susopt:table PATH -->``: the keys of the config table PATH (e.g.
   ``simulation``, ``road.bump``) from the schema registry ``susopt.schema.SCHEMAS``
-  when that table is registered there; otherwise the page's hand-written table
-  that follows the marker, up to ``<!-- susopt:end -->``, is kept.
+  when that table is registered there (``top`` for the top level); otherwise
+  the page's hand-written table that follows the marker, up to
+  ``<!-- susopt:end -->``, is kept. A marker of a registered table needs no end
+  marker.
+- ``<!-- susopt:check-metrics -->``: renders nothing; fails the build unless
+  every metric of ``susopt.metrics.REGISTRY`` has a row on the page (key in the
+  first column, its registered unit in the second), so the hand-written
+  definitions cannot miss or mislabel a metric.
 - ``<!-- susopt:tables -->``: a section "Other tables" with every registered
   table not placed by a ``susopt:table`` marker on any page (nothing when there
   is none), so a newly registered table is listed without editing the docs.
@@ -30,7 +36,8 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-MARKER = re.compile(r"^<!-- susopt:(\w+)(?: ([\w.]+))? -->$", re.M)
+MARKER = re.compile(r"^<!-- susopt:([\w-]+)(?: ([\w.]+))? -->$", re.M)
+TOP = "top"  # marker argument of the top-level table (path "")
 END = "<!-- susopt:end -->"
 MINIMUM = {"positive": "> 0", "nonnegative": ">= 0", None: "any finite value"}
 
@@ -88,22 +95,46 @@ def schemas() -> dict:
         return {}
 
 
+def _default(key) -> str:
+    from susopt.schema import REQUIRED
+
+    return "required" if key.default is REQUIRED else _code(key.default)
+
+
+def _kind(key) -> str:
+    choices = getattr(key, "choices", None)
+    return f"{key.kind}: " + ", ".join(f"`{c}`" for c in choices) if choices else key.kind
+
+
 def table(path: str, schema) -> str:
     """Markdown for one registered config table: its doc and one row per key."""
     keys = schema.keys.values() if isinstance(schema.keys, dict) else schema.keys
-    rows = [_cell(getattr(schema, "doc", "") or ""), "",
-            "| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
-    for key in keys:
-        rows.append(f"| `{key.name}` | {getattr(key, 'kind', '') or '–'} | {_code(getattr(key, 'default', None))} "
-                    f"| {getattr(key, 'unit', '') or '–'} | {_cell(getattr(key, 'doc', '') or '')} |")
+    rows = [_cell(schema.doc)]
+    if keys:
+        rows += ["", "| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
+        rows += [f"| `{k.name}` | {_kind(k)} | {_default(k)} | {k.unit or '–'} | {_cell(k.doc)} |" for k in keys]
     return "\n".join(rows)
+
+
+def check_metrics(markdown: str, where: str) -> None:
+    """Raise unless every registered metric has a table row with its unit."""
+    from susopt.metrics import REGISTRY
+
+    units = {}
+    for row in re.findall(r"^\|([^|]*)\|([^|]*)\|", markdown, re.M):
+        for key in re.findall(r"`(\w+)`", row[0]):
+            units[key] = row[1].strip()
+    for metric in REGISTRY.values():
+        if units.get(metric.name) != metric.unit:
+            raise ValueError(f"{where}: metric {metric.name!r} ({metric.unit}) has no row with that unit "
+                             f"(found {units.get(metric.name)!r})")
 
 
 def _placed(config) -> set[str]:
     """Table paths placed by a ``susopt:table`` marker on any page."""
     placed = set()
     for page in Path(config["docs_dir"]).rglob("*.md"):
-        placed |= {m[2] for m in MARKER.finditer(page.read_text()) if m[1] == "table"}
+        placed |= {"" if m[2] == TOP else m[2] for m in MARKER.finditer(page.read_text()) if m[1] == "table"}
     return placed
 
 
@@ -121,9 +152,16 @@ def on_page_markdown(markdown: str, page, config, files) -> str:
         elif what == "params":
             out.append(params(arg))
         elif what == "table":
-            end = markdown.index(END, pos)
-            out.append(table(arg, registry[arg]) if arg in registry else markdown[pos:end].strip("\n"))
-            pos = end + len(END)
+            path = "" if arg == TOP else arg
+            after = MARKER.search(markdown, pos)
+            fallback = None
+            if after is not None and after[1] == "end":
+                fallback, pos = markdown[pos:after.start()].strip("\n"), after.end()
+            if path not in registry and not fallback:
+                raise ValueError(f"{page.file.src_path}: table {path!r} is neither registered nor written out")
+            out.append(table(path, registry[path]) if path in registry else fallback)
+        elif what == "check-metrics":
+            check_metrics(markdown, page.file.src_path)
         elif what == "tables":
             rest = sorted(set(registry) - _placed(config))
             out.append("\n\n".join(["## Other tables"] * bool(rest) +
