@@ -10,8 +10,8 @@ A page places a generated block with a marker line of its own:
   ``simulation``, ``road.bump``) from the schema registry ``susopt.schema.SCHEMAS``
   when that table is registered there (``top`` for the top level); otherwise
   the page's hand-written table that follows the marker, up to
-  ``<!-- susopt:end -->``, is kept. A marker of a registered table needs no end
-  marker.
+  ``<!-- susopt:end -->``, is kept (a table neither registered nor written
+  out fails the build). A marker of a registered table needs no end marker.
 - ``<!-- susopt:check-metrics -->``: renders nothing; fails the build unless
   every metric of ``susopt.metrics.REGISTRY`` has a row on the page (key in the
   first column, its registered unit in the second), so the hand-written
@@ -20,7 +20,8 @@ A page places a generated block with a marker line of its own:
   table not placed by a ``susopt:table`` marker on any page (nothing when there
   is none), so a newly registered table is listed without editing the docs.
 
-Run the build from the repository root (``python -m mkdocs build --strict``) so
+It also shows the docstrings' reStructuredText roles (``:class:`X```) as plain
+code on the API pages. Run the build from the repository root (``python -m mkdocs build --strict``) so
 that the working tree's ``susopt`` is the one imported.
 """
 
@@ -136,6 +137,15 @@ def _placed(config) -> set[str]:
     for page in Path(config["docs_dir"]).rglob("*.md"):
         placed |= {"" if m[2] == TOP else m[2] for m in MARKER.finditer(page.read_text()) if m[1] == "table"}
     return placed
+
+
+ROLE = re.compile(r":(?:class|meth|func|data|attr|mod|exc|obj):(<code>)~?")
+
+
+def on_page_content(html: str, page, config, files) -> str:
+    """Docstrings cross-reference in reStructuredText roles (``:class:`X```):
+    show them as plain code in the Markdown-rendered API pages."""
+    return ROLE.sub(r"\1", html)
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
