@@ -3,7 +3,7 @@
 # shows up without editing this file. To place a new page, add its file name
 # (optionally "Title: file.md") at the right position.
 nav:
-  - index.md
+  - Home: index.md
   - quickstart.md
   - User guide:
       - guide/simulate.md
@@ -20,6 +20,7 @@ nav:
   - performance.md
   - examples.md
   - Python API:
+      - api/index.md
       - api/*.md
   - development.md
   - "*"
