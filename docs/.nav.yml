@@ -12,7 +12,7 @@ nav:
       - guide/control.md
   - Reference:
       - cli.md
-      - config.md
+      - configuration.md
       - metrics.md
       - models.md
       - roads.md

@@ -3,7 +3,8 @@
 A page places a generated block with a marker line of its own:
 
 - ``<!-- susopt:cli -->``: every command of ``susopt.cli.parser()`` with its
-  usage, arguments and defaults, and the parser's epilog (exit codes).
+  usage, arguments and defaults, the exit codes (``susopt.cli.EXIT``) and the
+  parser's epilog.
 - ``<!-- susopt:params KIND -->``: the parameters of ``susopt.models.REGISTRY[KIND]``
   (name, default, unit, admissible range, meaning).
 - ``<!-- susopt:table PATH -->``: the keys of the config table PATH (e.g.
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import pkgutil
 import re
 import sys
 from pathlib import Path
@@ -72,8 +74,11 @@ def cli() -> str:
             default = "required" if action.required else _code(action.default)
             lines.append(f"| `{flag}` | {default} | {_cell(action.help or '')} |")
         lines.append("")
-    lines += ["## Exit codes and examples", "", "From `susopt --help`:", "", "```",
-              (ap.epilog or "").strip(), "```", ""]
+    from susopt.cli import EXIT
+
+    lines += ["## Exit codes", "", "| code | meaning |", "|---|---|"]
+    lines += [f"| `{code}` | {_cell(text)} |" for code, text in EXIT.items()]
+    lines += ["", "`susopt --help` ends with:", "", "```", (ap.epilog or "").strip(), "```", ""]
     return "\n".join(lines)
 
 
@@ -89,11 +94,13 @@ def params(kind: str) -> str:
 
 
 def schemas() -> dict:
-    """The config-table registry ``susopt.schema.SCHEMAS`` (empty until it exists)."""
-    try:
-        return dict(importlib.import_module("susopt.schema").SCHEMAS)
-    except (ImportError, AttributeError):
-        return {}
+    """The config-table registry ``susopt.schema.SCHEMAS``, after importing every
+    module of the package (each registers its own tables on import)."""
+    import susopt
+
+    for info in pkgutil.walk_packages(susopt.__path__, "susopt."):
+        importlib.import_module(info.name)
+    return dict(importlib.import_module("susopt.schema").SCHEMAS)
 
 
 def _default(key) -> str:
