@@ -206,19 +206,22 @@ class SimulateResult(Result):
 
 def simulate(config) -> SimulateResult:
     """Run ``config`` (a TOML path, a dict of tables or a :class:`~susopt.config.Config`)."""
-    from . import comfort
+    from . import comfort, stationary
     from .config import load
     config = load(config)
     sim = config.simulation()
     traj = sim.run(config.params)
     values = traj.metrics(config.band)
+    steady = stationary.report(config.model, config.params, config.excitation)
+    values.update(steady)
     report = {
         "name": config.name, "model": config.model.kind, "params": config.params,
         "excitation": config.excitation.kind, "t_end": float(sim.t[-1]), "dt": sim.dt,
         "method": sim.method, "stability_limit_dt": sim.stability_limit(config.params),
         **values, **comfort.labels(values),
         "modes": [m.as_dict() for m in config.model.modes(config.params)],
-        "units": {**{k: _metrics.unit(k) for k in values}, "t_end": "s", "dt": "s", "stability_limit_dt": "s",
+        "units": {**{k: _metrics.unit(k) for k in values}, **{k: stationary.UNITS[k] for k in steady},
+                  "t_end": "s", "dt": "s", "stability_limit_dt": "s",
                   "params": {q.name: q.unit for q in config.model.params},
                   "modes": {"frequency_hz": "Hz", "damping_ratio": "–"}},
     }
