@@ -215,15 +215,19 @@ class _Symbolic:
         return x * tau
 
     @staticmethod
-    def lyap(A, Qs):
+    def lyap(A, Qs, symmetric: bool = False):
         """X with A X + X Aᵀ + Q = 0 for each Q of ``Qs`` (one factorisation of
-        the Kronecker sum I ⊗ A + A ⊗ I, vec stacking columns), and whether A
-        is asymptotically stable: the solution for Q = I is positive definite
-        (Lyapunov's theorem)."""
+        the Kronecker sum I ⊗ A + A ⊗ I, vec stacking columns; with
+        ``symmetric`` Qs, on the n(n+1)/2 unknowns of the lower triangle), and
+        whether A is asymptotically stable: the solution for Q = I is positive
+        definite (Lyapunov's theorem)."""
         n = A.shape[0]
         eye = ca.DM.eye(n)
         K = ca.kron(eye, A) + ca.kron(A, eye)
-        X = ca.solve(K, -ca.horzcat(*[ca.vec(Q) for Q in [*Qs, eye]]))
+        D = _duplication(n) if symmetric else ca.DM.eye(n * n)   # vec X = D (unknowns)
+        pick = D.T > 0 if symmetric else D                        # the equations of the unknowns
+        rhs = ca.horzcat(*[ca.vec(Q) for Q in [*Qs, eye]])
+        X = ca.mtimes(D, ca.solve(ca.mtimes(ca.DM(pick), ca.mtimes(K, D)), -ca.mtimes(ca.DM(pick), rhs)))
         Xs = [ca.reshape(X[:, i], n, n) for i in range(len(Qs) + 1)]
         return Xs[:-1], _positive_definite(Xs[-1])
 
@@ -259,7 +263,7 @@ class _Numeric:
         return x * np.reshape(tau, (-1,) + (1,) * (np.ndim(x) - 1))
 
     @staticmethod
-    def lyap(A, Qs):
+    def lyap(A, Qs, symmetric: bool = False):
         """Solutions per design (NaN where A is not asymptotically stable) and the stable flags."""
         from scipy.linalg import solve_continuous_lyapunov
         stable = np.max(np.linalg.eigvals(A).real, axis=-1) < 0
@@ -275,6 +279,15 @@ class _Numeric:
         scaling set by the largest norm: SciPy's ``expm`` computes the same
         approximant one matrix at a time, 100 times slower here)."""
         return expm_pade(M, squarings_for(np.max(np.abs(M).sum(axis=-2))), np.linalg.solve)
+
+
+def _duplication(n: int) -> ca.DM:
+    """Duplication matrix: vec X = D vech X for symmetric X (n² × n(n+1)/2, column-major)."""
+    pairs = [(i, j) for j in range(n) for i in range(j, n)]
+    D = np.zeros((n * n, len(pairs)))
+    for k, (i, j) in enumerate(pairs):
+        D[i + j * n, k] = D[j + i * n, k] = 1.0
+    return ca.DM(D)
 
 
 def _positive_definite(X):
@@ -305,7 +318,7 @@ def _covariance(ops, A, L, C, E, tau, front, rear):
     static = (gf + mm(G, rear)) / (1 + ops.absolute(gf))
     feed = mm(Ev, front + rear)
     if not rear.any():
-        (P,), stable = ops.lyap(A, [mm(Bf, T(Bf))])
+        (P,), stable = ops.lyap(A, [mm(Bf, T(Bf))], symmetric=True)
         return ops.rowdot(mm(C, P), C), P, stable, feed, static
     (P0, X), stable = ops.lyap(A, [mm(Bf, T(Bf)) + mm(Br, T(Br)), mm(Bf, T(Br))])
     Ed = ops.expm(ops.times(A, tau))
