@@ -104,9 +104,10 @@ LAYOUTS = {
 """Road layout of every vehicle model kind."""
 
 SX_MAX_STATES = 4
-"""Models with at most this many states are solved fully symbolically (SX:
-the Kronecker system's QR factorisation unrolled, compiled to straight-line
-C code, the fast batch path); larger ones through CasADi's sparse QR (MX)."""
+"""Models with at most this many states and no delay are solved fully
+symbolically (SX: the Kronecker system's QR factorisation unrolled, compiled
+to straight-line C code for batches); the others by SciPy's solvers in
+batches and through CasADi's sparse QR (MX) in :func:`variance_function`."""
 
 CHUNK = 2048
 """Designs per call of the compiled batch function."""
@@ -158,16 +159,15 @@ def check(model: Model, road, keys: Sequence[str]) -> tuple[str, ...]:
         if key not in ROLE:
             from .schema import hint
             raise StationaryError(f"unknown stationary metric {key!r}{hint(key, KEYS)}")
+    label = keys[0] if keys else "stationary metrics"
     if not isinstance(road, Iso8608):
-        raise StationaryError(f"{keys[0] if keys else 'stationary metrics'}: needs an iso8608 road, "
-                              f"got {getattr(road, 'kind', road)!r}")
+        raise StationaryError(f"{label}: needs an iso8608 road, got {getattr(road, 'kind', road)!r}")
     if road.waviness != 2.0:
-        raise StationaryError(f"{keys[0]}: needs road waviness = 2 (white road velocity), got "
-                              f"{road.waviness!r}")
+        raise StationaryError(f"{label}: needs road waviness = 2 (white road velocity), got {road.waviness!r}")
     if model.kind not in LAYOUTS:
-        raise StationaryError(f"{keys[0]}: not defined for the {model.kind} model (no road input)")
+        raise StationaryError(f"{label}: not defined for the {model.kind} model (no road input)")
     if not is_linear(model):
-        raise StationaryError(f"{keys[0]}: needs a linear model; this {model.kind} is nonlinear "
+        raise StationaryError(f"{label}: needs a linear model; this {model.kind} is nonlinear "
                               "(use the time-domain rms_* metrics on a seeded road)")
     for key in keys:
         if ROLE[key][0] not in model.roles:
@@ -175,11 +175,10 @@ def check(model: Model, road, keys: Sequence[str]) -> tuple[str, ...]:
     return keys
 
 
-def _refuse_tire_damping(model, keys, damped):
+def _refuse_tire_damping(keys, damped):
     if "stationary_rms_tire_load_ratio" in keys and np.any(damped):
         raise StationaryError("stationary_rms_tire_load_ratio: infinite with tire_damping > 0 (the "
                               "white road velocity reaches the tyre force directly); set it to 0")
-
 
 
 # -- the core: covariance of x̃ and the variances of output rows --------------------------------
@@ -572,7 +571,9 @@ def batch(model: Model, road: Iso8608, keys: Sequence[str], P, speed=None, rough
     speed = np.broadcast_to(np.asarray(road.speed if speed is None else speed, dtype=float), (N,))
     roughness = np.broadcast_to(np.asarray(road.roughness if roughness is None else roughness,
                                            dtype=float), (N,))
-    _refuse_tire_damping(model, plan.keys, [P[:, i] for i, n in enumerate(model.param_names)
+    if not plan.keys:
+        return {}
+    _refuse_tire_damping(plan.keys, [P[:, i] for i, n in enumerate(model.param_names)
                                             if n.endswith("tire_damping")])
     if plan.fast:
         var, checks = _run_compiled(plan.function(), P, speed, roughness)
