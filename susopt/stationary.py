@@ -439,6 +439,7 @@ class _Plan:
         self.key_rows = {k: [self.rows.index(f"{n}_weighted" if ROLE[k][1] else n) for n in outputs[k]]
                          for k in self.keys}
         self._functions = {}
+        self.compiled = None  # the compiled map of CHUNK designs (fast path), built on first use
 
     def delays(self, values, speed):
         """Rear delay τ (s); 0 without delayed wheels."""
@@ -576,22 +577,28 @@ def batch(model: Model, road: Iso8608, keys: Sequence[str], P, speed=None, rough
     _refuse_tire_damping(plan.keys, [P[:, i] for i, n in enumerate(model.param_names)
                                             if n.endswith("tire_damping")])
     if plan.fast:
-        var, checks = _run_compiled(plan.function(), P, speed, roughness)
+        var, checks = _run_compiled(plan, P, speed, roughness)
     else:
         var, checks = plan.numeric(P, speed, roughness)
     _check_rows(plan, checks)
     return {k: np.sqrt(np.max(var[plan.key_rows[k]], axis=0)) for k in plan.keys}
 
 
-def _run_compiled(f: ca.Function, P, speed, roughness):
-    """Outputs of ``f`` for every design (columns), through the compiled map of
-    ``CHUNK`` designs (the CasADi VM below one chunk); the last chunk is padded
-    with repeated designs."""
+def _run_compiled(plan: _Plan, P, speed, roughness):
+    """Outputs of ``plan.function()`` for every design (columns): below ``CHUNK``
+    designs its map in the CasADi VM, else its compiled map of ``CHUNK``
+    designs (built once per plan; the last chunk padded with repeated designs)."""
     from .compile import Evaluator, compiled
 
-    N = P.shape[0]
-    chunk = min(CHUNK, N)
-    run = Evaluator(compiled(f.map(chunk)) if N >= CHUNK else f.map(chunk), copy=False)
+    f, N = plan.function(), P.shape[0]
+    if N < CHUNK:
+        mapped = f.map(N)
+    else:
+        if plan.compiled is None:
+            plan.compiled = compiled(f.map(CHUNK))
+        mapped = plan.compiled
+    chunk = mapped.size2_in(0)
+    run = Evaluator(mapped, copy=False)
     outs = [np.empty((f.size1_out(i), N)) for i in range(f.n_out())]
     for start in range(0, N, chunk):
         stop = min(start + chunk, N)

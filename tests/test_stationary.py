@@ -1,8 +1,9 @@
 """Stationary ISO 8608 metrics against independent references.
 
 References: the frequency-domain integral σ² = ∫₀^∞ |H(j2πf)|² G_v(f) df with
-the response H of ``susopt.frequency`` (the model's own road input: exact
-e^{−j2πfτ} delays, left/right tracks) on Gauss–Legendre panels, and the
+the state-space response H to the model's own road input of a harmonic
+(``susopt.freqresp.Harmonic``: exact e^{−j2πfτ} delays, left/right tracks) on
+Gauss–Legendre panels, and the
 quarter-car closed forms with road-velocity input (tyre damping zero) of the
 kind given by Gobbi & Mastinu (2001), "Analytical description and
 optimization of the dynamic behaviour of passively suspended road vehicles",
@@ -28,26 +29,37 @@ def frequency_integrals(model, params, road):
     panels (16 nodes; [0, 10⁻⁵] Hz, log-spaced to 1 Hz, 0.5 Hz wide to
     100 Hz, 2 Hz wide to 1 kHz (resolving the delay's e^{−j2πfτ}), log-spaced
     to 10⁵ Hz) plus the 1/f² tail of the tyre force beyond;
-    independent tracks add, identical ones are in phase."""
+    independent tracks add, identical ones are in phase (models with one
+    track ignore the sides of the harmonic)."""
     edges = np.unique(np.concatenate([[0.0], np.logspace(-5, 0, 51), np.linspace(1, 100, 199),
                                       np.linspace(100, 1000, 451), np.logspace(3, 5, 101)]))
-    x, w = np.polynomial.legendre.leggauss(16)
+    nodes, gauss = np.polynomial.legendre.leggauss(16)
     mid, half = 0.5 * (edges[1:] + edges[:-1]), 0.5 * np.diff(edges)
-    f = (mid[:, None] + half[:, None] * x).ravel()
-    weights = (half[:, None] * w).ravel()
-    fr = freqresp.response(model, params, f, speed=road.speed)
-    inputs = ["road_left", "road_right"] if road.tracks_mode == "independent" and "road_left" in fr.inputs \
-        else [fr.inputs[0]]
+    f = (mid[:, None] + half[:, None] * nodes).ravel()
+    weights = (half[:, None] * gauss).ravel()
+    ss, values = model.state_space(params), model.param_dict(params)
+    A, L, C, E = (ss[k] for k in "ALCE")
+    s = 2j * np.pi * f
     gv = (2 * np.pi * ISO8608_N0) ** 2 * road.roughness * road.speed      # one-sided G_v, per Hz
     wk = np.abs(comfort.wk_response(f)) ** 2
 
-    def integral(g):
-        return np.sum(g * weights) + g[-1] * f[-1]                          # tail ∫ g(F) F²/f² df
+    def road_input(sides):  # per unit road velocity
+        harmonic = freqresp.Harmonic(speed=road.speed, omega=2 * np.pi * f, sides=sides)
+        return model.excitation_samples(harmonic, np.zeros(1), values) / s
 
-    out = {}
-    for output in fr.outputs:
-        g = sum(np.abs(fr(output, name) / (2j * np.pi * f)) ** 2 * gv for name in inputs)  # per road velocity
-        out[output] = (integral(g), integral(g * wk))
+    inputs = [road_input((1.0, 1.0))]
+    left = road_input((1.0, 0.0))
+    if road.tracks_mode == "independent" and not np.allclose(left, inputs[0]):
+        inputs = [left, road_input((0.0, 1.0))]
+    g = 0.0
+    for w in inputs:
+        x = np.linalg.solve(s[:, None, None] * np.eye(A.shape[0]) - A, (L @ w).T[..., None])[..., 0]
+        g = g + np.abs(C @ x.T + E @ w) ** 2 * gv
+
+    def integral(h):
+        return np.sum(h * weights) + h[-1] * f[-1]                          # tail ∫ h(F) F²/f² df
+
+    out = {name: (integral(g[i]), integral(g[i] * wk)) for i, name in enumerate(model.output_names)}
     return out
 
 
@@ -67,7 +79,7 @@ def test_intensity_is_half_the_one_sided_velocity_psd_and_matches_the_quarter_ca
     assert out["stationary_rms_suspension_travel"] ** 2 == pytest.approx(W * (ms + mu) / (2 * cs), rel=1e-12)
 
 
-@pytest.mark.parametrize("kind, tracks, speed", [("quarter_car", "identical", 20.0),
+@pytest.mark.parametrize("kind, tracks, speed", [("quarter_car", "independent", 20.0),
                                                  ("half_car", "identical", 20.0),
                                                  ("half_car", "identical", 4.0),
                                                  ("full_car", "independent", 20.0),
@@ -181,3 +193,27 @@ def test_marked_nonlinear_models_are_refused():
     assert not stationary.is_linear(model)
     with pytest.raises(stationary.StationaryError, match="nonlinear"):
         stationary.variance_function(model, ROAD, ["stationary_rms_acceleration"])
+
+
+def test_simulate_reports_the_stationary_metrics_on_iso_roads(write_toml):
+    from susopt.simulation import simulate
+    path = write_toml("""
+        [model]
+        kind = "quarter_car"
+        [model.params]
+        damping = 1500.0
+        [road]
+        kind = "iso8608"
+        class = "B"
+        speed = 15.0
+        distance = 200.0
+        [simulation]
+        t_end = 1.0
+        dt = 0.001
+        """)
+    result = simulate(path)
+    road = roads.Iso8608(road_class="B", speed=15.0)
+    expected = stationary.metrics(build("quarter_car"), {"damping": 1500.0}, road)
+    for key, value in expected.items():
+        assert result.metrics[key] == pytest.approx(value, rel=1e-14)
+        assert result.report["units"][key] == stationary.UNITS[key]
