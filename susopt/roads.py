@@ -165,7 +165,7 @@ def _deterministic(cls, **fixed):
 
 
 _MAKERS = {
-    "none": lambda: Excitation(),
+    "none": lambda **values: Excitation(),  # no signal: height, start, ... do not apply
     "step": _deterministic(Step),
     "bump": _deterministic(Bump, kind="bump", count=1),
     "three_bump": _deterministic(Bump, kind="three_bump", count=3),

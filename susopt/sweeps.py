@@ -55,6 +55,16 @@ from .batch import LANE_BUDGET, MAX_LANES, Contexts, Kernel
 from .sampling import (METHODS, Grid, LatinHypercube, OneAtATime, Plan, SobolPlan, Variable,
                        sobol_indices)
 
+
+def read_csv(path, **options) -> pd.DataFrame:
+    """``pd.read_csv`` that returns the floats exactly as written: pandas 2
+    parses them with its 'high' precision (last digit may differ), pandas 3
+    round-trips by default and deprecates the option."""
+    if int(pd.__version__.split(".")[0]) < 3:
+        options["float_precision"] = "round_trip"
+    return pd.read_csv(path, **options)
+
+
 # -- config ---------------------------------------------------------------------------------
 @dataclass
 class SweepSpec:
@@ -334,7 +344,7 @@ class SweepResult:
 
     @property
     def frame(self) -> pd.DataFrame:
-        return pd.read_csv(self.out / "sweep.csv", float_precision="round_trip")
+        return read_csv(self.out / "sweep.csv")
 
 
 class Progress:
@@ -567,7 +577,7 @@ def _analyse(path: Path, spec: SweepSpec, points: int, block: int = 100_000):
     metric."""
     keep, grid_axes = _plot_rows(spec, points)
     best, best_value, parts, sobol, start = {}, np.inf, [], [], 0
-    for frame in pd.read_csv(path, chunksize=block, float_precision="round_trip"):
+    for frame in read_csv(path, chunksize=block):
         column = frame[spec.best].to_numpy()
         if np.isfinite(column).any() and np.nanmin(column) < best_value:
             i = int(np.nanargmin(column))
