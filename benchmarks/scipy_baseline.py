@@ -1,7 +1,7 @@
 """What a user writes without susopt: the quarter car over the bump in SciPy.
 
 One definition shared by the benchmarks: a plain-Python right-hand side with
-the cosine bump (DESIGN.md) as a scalar function, integrated by ``solve_ivp``
+the cosine bump (docs/roads.md) as a scalar function, integrated by ``solve_ivp``
 RK45 with ``max_step = dt`` (what it takes to resolve the 0.2 s bump).
 """
 

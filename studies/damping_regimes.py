@@ -1,4 +1,4 @@
-"""The three damping regimes of the seed's oscillator (m = 1.5 kg, k = 20 N/m, x0 = 0.1 m).
+"""The three damping regimes of the example oscillator (m = 1.5 kg, k = 20 N/m, x0 = 0.1 m).
 
 Under-, critically and over-damped free responses (RK4 and closed form) with their
 damping ratio and 2 % settling time (plain metric on the RK4 trajectory vs root finding on

@@ -1,4 +1,4 @@
-"""The seed's Figure 1: free response on x, y, z — closed form (dashed) vs RK4 (solid).
+"""Free response on x, y, z — closed form (dashed) vs RK4 (solid).
 
 Writes results/studies/figure1_sdof_xyz.csv (t, RK4 and closed-form displacement per axis)
 and figure1_sdof_xyz.png. Run: ``python studies/figure1_sdof_xyz.py``.

@@ -1,4 +1,4 @@
-"""Figure 3 of the seed: 8-DOF full car displacement against time, passive vs active,
+"""Three sharp bumps: 8-DOF full car displacement against time, passive vs active,
 over a road with sharp disturbances.
 
 The full car of configs/full_car.toml (driver seat included) drives at 10 m/s

@@ -8,7 +8,7 @@ else the pair of lowest frequency) of
 s² + 2ζω s + ω², ζ = −(λ1 + λ2) / (2 √(λ1 λ2)) — defined for the
 underdamped (complex pair) and the overdamped (two real poles) regime alike.
 
-It reproduces the seed's claim that ride and settling are highly sensitive to
+It shows that ride and settling are highly sensitive to
 stiffness and damping: across the map the settling time spans more than an
 order of magnitude (lightly damped designs do not settle within 5 s) and falls
 steeply as the body damping ratio rises towards and beyond critical, while the

@@ -1,8 +1,8 @@
-"""Study: damping and stiffness of the seed's mass-spring-damper, the three regimes.
+"""Study: damping and stiffness of the example mass-spring-damper, the three regimes.
 
 Two sweeps with ``susopt.sweeps.run``:
 
-1. free response from y(0) = 0.1 m (configs/sweep_sdof.toml, the seed's case):
+1. free response from y(0) = 0.1 m (configs/sweep_sdof.toml, 1.5 y'' + 4 y' + 20 y = 0):
    settling time over damping × stiffness. With ζ = c / (2 √(k m)) and
    ω_n = √(k/m) every curve collapses onto ω_n·T_s(ζ), which falls like the
    envelope bound ln(1/0.02)/ζ while underdamped (ζ < 1), has its minimum just

@@ -1,4 +1,4 @@
-"""Table 2 of the seed: active and semi-active suspensions against passive on a bump.
+"""Controller comparison: active and semi-active suspensions against passive on a bump.
 
 For the quarter car of configs/control_quarter_car.toml and the 8-DOF full car
 (configs/full_car.toml parameters, same 5 cm x 2 m bump at 10 m/s on both

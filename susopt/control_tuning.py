@@ -273,7 +273,7 @@ class Problem(Problem):
     def evaluate(self, params, full: bool = False):
         """Plain closed-loop run at the controller values in ``params`` (full
         names; baseline values where absent) and its metrics
-        (:meth:`susopt.controllers.Result.metrics`: DESIGN.md metrics, max_force, …)."""
+        (:meth:`susopt.controllers.Result.metrics`: the metrics, max_force, …)."""
         self.apply(params)
         self.evaluations += 1
         result = self.loop.run()

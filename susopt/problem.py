@@ -158,7 +158,7 @@ class Problem:
         return (excess > FEASIBILITY, excess if excess > FEASIBILITY else value)
 
     def set_scales(self, baseline, candidates):
-        """Each metric's scale: its baseline value (the DESIGN.md weighting);
+        """Each metric's scale: its baseline value (the weighting of docs/configuration.md, `[tune] objective`);
         for a single objective term or a constraint-only metric whose baseline
         is 0 or undefined, the median over the candidates (conditioning only)."""
         self.scales = {}

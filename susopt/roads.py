@@ -82,7 +82,7 @@ class Bump(Excitation):
     x = speed · (t − start) the distance travelled since the onset.
 
     ``count`` bumps follow each other with ``gap`` metres of flat road between
-    them (``count = 1`` is the DESIGN.md bump; ``three_bump`` has three).
+    them (``count = 1`` is the ``bump`` road; ``three_bump`` has three).
     """
 
     kind: str = "bump"

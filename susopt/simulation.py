@@ -48,7 +48,7 @@ class MetricContext:
 
 
 def band_reference(kind: str, final, initial, height_response):
-    """Band reference A of the settling-time definition (DESIGN.md): abs(initial
+    """Band reference A of the settling-time definition (docs/metrics.md): abs(initial
     displacement) for a free response, abs(final − initial) for a step, and for
     bumps and sines abs(steady response to a constant input of the excitation's
     height), ``height_response()`` (evaluated only then)."""

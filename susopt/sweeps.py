@@ -1,7 +1,7 @@
 """``susopt sweep``: vectorised sensitivity sweeps, streamed to CSV, resumable.
 
 The [sweep] table of a config names a sampling plan (``susopt.sampling``), the
-swept model parameters and the DESIGN.md metrics to record. The sweep
+swept model parameters and the metrics (docs/metrics.md) to record. The sweep
 
 1. evaluates the designs in batches with one compiled kernel
    (:class:`susopt.batch.Kernel`):
@@ -114,7 +114,7 @@ def section(config) -> SweepSpec:
 
 
 def parse(table: Table, config) -> SweepSpec:
-    """Validate the [sweep] table (see README: method, metrics, variables,
+    """Validate the [sweep] table (docs/configuration.md: method, metrics, variables,
     chunk, samples, seed, best, sensitivity_step)."""
     model = config.model
     method = table.get("method", "grid", "str", choices=METHODS)
@@ -305,7 +305,7 @@ class Sweep:
         return np.vstack(results)[:n]
 
     def _metrics(self, series, final, amplitude) -> np.ndarray:
-        """DESIGN.md metrics of one lane group (``susopt.metrics.evaluate``)."""
+        """Metrics of one lane group (``susopt.metrics.evaluate``)."""
         values = _metrics.evaluate(self.spec.metrics, {r: np.stack(ys) for r, ys in series.items()},
                                    self.t, final.T, amplitude.T, self.config.excitation.onset,
                                    self.config.band)

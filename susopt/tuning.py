@@ -1,6 +1,6 @@
 """``susopt tune``: design of model parameters (stiffness, damping, …) with IPOPT.
 
-The ``[tune]`` table (DESIGN.md) names the objective (one metric, or a
+The ``[tune]`` table (docs/configuration.md) names the objective (one metric, or a
 weighted sum whose terms are each divided by their baseline value), the design
 variables with their bounds, upper limits on metrics and optionally a Pareto
 front. :func:`tune` runs the global search:

@@ -10,7 +10,7 @@ from susopt.simulation import Simulation
 
 # ISO 2631-1:1997 Table 3, Wk weighting factors x 1000 at the one-third-octave band centres
 # (nominal frequencies; the exact centres are 10^(x/10) Hz). Values as quoted in public code
-# citing the table; 1.054 at 6.3 Hz also per ISO 8041-1 Annex B (REFERENCES.md 4.2).
+# citing the table; 1.054 at 6.3 Hz also per ISO 8041-1 Annex B.
 TABLE_3_WK = {0.1: 31.2, 0.125: 48.6, 0.16: 79.0, 0.2: 121, 0.25: 182, 0.315: 263, 0.4: 352,
               0.5: 418, 0.63: 459, 0.8: 477, 1.0: 482, 1.25: 484, 1.6: 494, 2.0: 531, 2.5: 631,
               3.15: 804, 4.0: 967, 5.0: 1039, 6.3: 1054, 8.0: 1036, 10.0: 988, 12.5: 902, 16.0: 768,

@@ -137,7 +137,7 @@ BAD = [
     # undamped 1000 rad/s oscillator: RK4 limit 2 sqrt(2)/1000 s
     ("rk4-stability-imaginary-axis", SDOF + "[model.params]\nmass = 1.0\nstiffness = 1e6\ndamping = 0.0\n"
      "[simulation]\ndt = 0.003\n", "simulation.dt", ["RK4's stability limit 0.002828 s"]),
-    # explicit Euler on the seed's oscillator: 2 zeta/omega_n = c/k = 0.2 s
+    # explicit Euler on the example oscillator: 2 zeta/omega_n = c/k = 0.2 s
     ("euler-stability", SDOF + '[simulation]\nt_end = 40.0\ndt = 0.25\nmethod = "euler"\n', "simulation.dt",
      ["explicit Euler's stability limit 0.2 s", "use dt < 0.2 s"]),
     ("euler-undamped", SDOF + '[model.params]\ndamping = 0.0\n[simulation]\nmethod = "euler"\n',

@@ -2,7 +2,7 @@
 
 References are independent of susopt: the closed-form SDOF response written
 below, the stability polynomials solved with brentq, and SciPy's DOP853 on
-the quarter car written from the MATLAB matrices with the DESIGN.md bump.
+the quarter car written from the MATLAB matrices with the cosine bump of docs/roads.md.
 """
 
 from __future__ import annotations
@@ -221,7 +221,7 @@ def dop853(A, L, w, x0, t_grid, breakpoints):
 
 @pytest.mark.parametrize("ct", [0.0, 300.0], ids=["no-tyre-damping", "tyre-damping"])
 def test_quarter_car_bump_against_dop853(ct):
-    """The MATLAB matrices (plus tyre damping c_t on the wheel) over the DESIGN.md bump."""
+    """The MATLAB matrices (plus tyre damping c_t on the wheel) over the cosine bump (docs/roads.md)."""
     height, length, speed, start = 0.05, 2.0, 10.0, 0.5
     ms, mu, ks, cs, kt = 300.0, 60.0, 16000.0, 1000.0, 190000.0
     A = np.array([[0, 1, 0, 0], [-ks / ms, -cs / ms, ks / ms, cs / ms], [0, 0, 0, 1],

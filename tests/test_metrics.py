@@ -1,4 +1,4 @@
-"""Metric functions on signals with known answers (DESIGN.md, "Metrics").
+"""Metric functions on signals with known answers (docs/metrics.md).
 
 The reference signals are the closed-form second-order responses, written
 here independently of ``susopt.analytic``: with omega_d = omega_n sqrt(1 - zeta²),
@@ -26,7 +26,7 @@ from susopt import metrics, roads
 from susopt.models import build
 from susopt.simulation import Simulation
 
-ZETA, OMEGA = 0.3651483716701107, 3.651483716701107  # the seed: m 1.5, c 4, k 20
+ZETA, OMEGA = 0.3651483716701107, 3.651483716701107  # the example oscillator: m 1.5, c 4, k 20
 DT = 1e-3
 
 
@@ -143,7 +143,7 @@ def test_settling_time_never_leaves_band_is_zero():
 
 
 def test_settling_time_still_outside_at_end_is_nan():
-    t = DT * np.arange(1001)  # 1 s: the seed's free response has not settled
+    t = DT * np.arange(1001)  # 1 s: the oscillator's free response has not settled
     assert np.isnan(metrics.settling_time(t, free(t), 0.0, 1.0))
     y = np.zeros_like(t)
     y[-1] = 1.0  # only the last sample outside
@@ -216,8 +216,8 @@ def test_overshoot_zero_without_overshoot_and_batch():
 
 
 # -- summary on simulated trajectories ----------------------------------------------
-def test_summary_of_the_seed_free_response():
-    """RK4 trajectory of the seed (error ~1e-12 m): peak x0, settling time = exact."""
+def test_summary_of_the_oscillator_free_response():
+    """RK4 trajectory of the oscillator (error ~1e-12 m): peak x0, settling time = exact."""
     sim = Simulation(build("sdof", displacement=0.1), None, t_end=15.0, dt=DT, compile=False)
     out = sim.run().metrics()
     assert out["peak_displacement"] == 0.1
@@ -230,7 +230,7 @@ def test_summary_of_the_seed_free_response():
 
 
 def test_summary_of_a_step_forcing():
-    """2 N step at 0.5 s on the seed: final 0.1 m, overshoot and settling from the closed form."""
+    """2 N step at 0.5 s on the oscillator: final 0.1 m, overshoot and settling from the closed form."""
     step = roads.make("step", height=2.0, start=0.5)
     sim = Simulation(build("sdof"), step, t_end=15.0, dt=DT, compile=False)
     traj = sim.run()
@@ -262,7 +262,7 @@ def test_summary_multi_axis_gives_the_worst_axis():
     sim = Simulation(model, None, t_end=15.0, dt=DT, compile=False)
     out = sim.run({"damping_y": 8.0}).metrics()
     assert out["peak_displacement"] == 0.2
-    t_star = exact_settling()  # x is the seed; y decays faster with twice the damping
+    t_star = exact_settling()  # x is the oscillator; y decays faster with twice the damping
     assert abs(out["settling_time"] - t_star) <= interpolation_tolerance(t_star, DT)
 
 

@@ -17,7 +17,7 @@ MB, MW, BS, KS, KT = 300.0, 60.0, 1000.0, 16000.0, 190000.0
 
 def matlab_active_suspension():
     """MATLAB Robust Control Toolbox "Robust Control of an Active Suspension"
-    (REFERENCES.md §4.3): states (xb, vb, xw, vw), inputs (r, fs), fs in kN."""
+    example: states (xb, vb, xw, vw), inputs (r, fs), fs in kN."""
     A = np.array([[0, 1, 0, 0],
                   [-KS / MB, -BS / MB, KS / MB, BS / MB],
                   [0, 0, 0, 1],

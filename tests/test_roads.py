@@ -1,4 +1,4 @@
-"""Roads and forcings: formulas (DESIGN.md), rates, breakpoints, feature times."""
+"""Roads and forcings: formulas (docs/roads.md), rates, breakpoints, feature times."""
 
 from __future__ import annotations
 

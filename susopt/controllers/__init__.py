@@ -8,10 +8,10 @@ Python API::
     loop = ClosedLoop(MPC(force_limit=2500.0, travel_limit=0.08), config.simulation(compile=False),
                       config.params)
     result = loop.run()          # Result: trajectory, forces, power, solve_times
-    result.metrics()             # DESIGN.md metrics + max_force, energy, solve times
+    result.metrics()             # metrics + max_force, energy, solve times
 
 ``parse(table, config)`` reads the ``[controllers]`` table (one sub-table per
-controller; see :data:`KINDS` and notes/readme_control.md for the keys);
+controller; see :data:`KINDS` and docs/configuration.md for the keys);
 ``cli(config, out, args)`` runs them all on the config's road and writes
 metrics.csv, trajectories.csv and comparison.png.
 """

@@ -257,7 +257,7 @@ class Result:
     solve_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def metrics(self, band: float | None = None) -> dict:
-        """DESIGN.md metrics plus max_force (N), energy_used (J: positive
+        """The metrics (docs/metrics.md) plus max_force (N), energy_used (J: positive
         actuator work, trapezoidal), energy_dissipated (J) and, for
         optimisation-based controllers, solve_time_median/p95/max (s)."""
         from .. import metrics as _metrics

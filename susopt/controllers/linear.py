@@ -2,7 +2,7 @@
 exact discretisation, Riccati solutions.
 
 Performance outputs ``z = Cz x + Dz u + Ez w`` are picked from the model's
-outputs by weight keys (DESIGN.md ``[controllers.mpc.weights]``):
+outputs by weight keys (``[controllers.<name>.weights]``, docs/configuration.md):
 
 - ``body_acceleration`` → ``roles["acceleration"]`` (m/s²),
 - ``suspension_travel`` → ``roles["travel"]`` (m),

@@ -21,7 +21,8 @@ The damper force −c · v is evaluated at every integration stage, so it only
 dissipates. Active (``semi_active = false``) the command is F_d itself,
 saturated at ``force_limit``; the law is then linear in the state and smooth
 in the gains (tunable by gradients through :meth:`ClosedLoop.function`).
-Sign convention and laws: Machines 2025, 13(8), 727 (REFERENCES.md §4.4).
+Sign convention and laws: the review of sky- and groundhook laws in Machines 2025,
+13(8), 727 (classical and hybrid skyhook/groundhook).
 """
 
 from __future__ import annotations

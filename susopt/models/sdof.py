@@ -4,7 +4,7 @@ Each axis is an independent oscillator with its own mass (kg), damping
 (N s/m) and stiffness (N/m), driven by the forcing f(t) (N, from
 ``[forcing]``) and an actuator force u (N). With one axis the names carry no
 suffix (``mass``, ``displacement``); with several they end in the axis name
-(``mass_x``, ``displacement_y``), the seed's x, y, z figure.
+(``mass_x``, ``displacement_y``), as in configs/sdof_xyz.toml.
 """
 
 from __future__ import annotations
