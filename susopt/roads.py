@@ -82,7 +82,7 @@ class Bump(Excitation):
     x = speed · (t − start) the distance travelled since the onset.
 
     ``count`` bumps follow each other with ``gap`` metres of flat road between
-    them (``count = 1`` is the DESIGN.md bump; ``three_bump`` has three).
+    them (``count = 1`` is the ``bump`` road; ``three_bump`` has three).
     """
 
     kind: str = "bump"
@@ -165,7 +165,7 @@ def _deterministic(cls, **fixed):
 
 
 _MAKERS = {
-    "none": lambda: Excitation(),
+    "none": lambda **values: Excitation(),  # no signal: height, start, ... do not apply
     "step": _deterministic(Step),
     "bump": _deterministic(Bump, kind="bump", count=1),
     "three_bump": _deterministic(Bump, kind="three_bump", count=3),
