@@ -13,7 +13,9 @@ travel limit is not reached on this road, so both solve the same problem.)
 Reported per step: wall time of the controller call (susopt: bounds update +
 warm start + solve; do-mpc: ``make_step``) and the solver's own time
 (OSQP ``solve_time``; for IPOPT its iteration count), median / p95 / max, and the
-largest difference of the applied forces. do-mpc is a benchmark-only
+largest difference of the applied forces; and the same controller exported to
+C (``susopt.controllers.ccode``, built with gcc -O2) timed per step on the
+recorded test vectors. do-mpc is a benchmark-only
 dependency (``pip install -e '.[bench]'``).
 
     python benchmarks/bench_mpc.py [--out results/benchmarks]
@@ -120,6 +122,23 @@ def stats(seconds) -> dict:
             "steps": int(s.size)}
 
 
+def c_step(ctrl, run, folder: Path) -> dict:
+    """The exported C controller (``susopt export``) on the closed loop's test
+    vectors: per-step wall time (``./NAME vectors timings``), and its forces
+    against Python's."""
+    import subprocess
+    from susopt.controllers.ccode import Export, test_vectors
+    done = Export(ctrl, "mpc", test_vectors(ctrl, run), run)
+    done.save(folder)
+    subprocess.run(done.build, shell=True, cwd=folder, check=True)
+    out = subprocess.run(["./mpc", "test_vectors.csv", "timings.txt"], cwd=folder, check=True,
+                         capture_output=True, text=True).stdout
+    forces = np.array([float(v) for v in out.split()])
+    python = run.sent[0]
+    return {**stats(np.loadtxt(folder / "timings.txt")),
+            "max_relative_difference": float(np.max(np.abs(forces - python)) / np.abs(python).max())}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results/benchmarks"))
@@ -131,7 +150,7 @@ def main(argv=None):
     sim = susopt.Simulation(susopt.models.build("quarter_car"),
                             susopt.roads.make("bump", height=0.05, length=2.0, speed=10.0, start=0.5),
                             t_end=3.0, dt=1e-3, compile=False)
-    ours = MPC("susopt_osqp", DT, HORIZON, WEIGHTS, FORCE, travel_limit=TRAVEL, soft_penalty=RHO)
+    ours = MPC("susopt_osqp", DT, HORIZON, WEIGHTS, force_limit=FORCE, travel_limit=TRAVEL, soft_penalty=RHO)
     theirs = DoMPC()
     results = {}
     for ctrl in (ours, theirs):
@@ -147,6 +166,7 @@ def main(argv=None):
         "max_force_difference_N": float(np.abs(r_ours.commands - r_theirs.commands).max()),
         "peak_displacement": {k: r.metrics()["peak_displacement"] for k, r in results.items()},
     }
+    report["c_export"] = c_step(ours, r_ours, args.out / "bench_mpc_c")
     report["speedup_median"] = report["do_mpc"]["call"]["median_ms"] / report["susopt_osqp"]["call"]["median_ms"]
     report["speedup_p95"] = report["do_mpc"]["call"]["p95_ms"] / report["susopt_osqp"]["call"]["p95_ms"]
     io.write_json(report, args.out / "bench_mpc.json")
@@ -159,6 +179,9 @@ def main(argv=None):
     print(f"  (IPOPT iterations per step: median {report['do_mpc']['ipopt_iterations_median']:g})")
     print(f"  speed-up median {report['speedup_median']:.1f}x, p95 {report['speedup_p95']:.1f}x; "
           f"max |force difference| {report['max_force_difference_N']:.3g} N")
+    c = report["c_export"]
+    print(f"  exported C step  : median {c['median_ms']:.4f}  p95 {c['p95_ms']:.4f}  max {c['max_ms']:.4f}"
+          f"  (gcc -O2; C vs Python force max rel. diff {c['max_relative_difference']:.2g})")
     print(f"wrote {args.out / 'bench_mpc.json'}")
 
 

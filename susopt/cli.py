@@ -36,6 +36,8 @@ COMMANDS = {
     "sweep": ("susopt.sweeps", "sensitivity sweep over the [sweep] table: sweep.csv, sensitivity.csv, plots"),
     "control": ("susopt.controllers", "compare the [controllers.*] in closed loop: metrics.csv, "
                                   "trajectories.csv, comparison.png"),
+    "export": ("susopt.controllers.ccode", "write an MPC controller as dependency-free C with a test harness, "
+                                         "test vectors and the gcc command: main.c, osqp/, README.md"),
     "frequency": ("susopt.freqresp", "transmissibility of every output to the road and the actuators "
                                       "from the state space: frequency_response.csv/.png"),
 }
@@ -60,6 +62,8 @@ def parser() -> argparse.ArgumentParser:
         cmd.add_argument("config", type=Path, help="TOML config file (see configs/)")
         cmd.add_argument("--out", type=Path, default=None,
                          help="output folder (default: results/<config stem>/)")
+        if name == "export":
+            cmd.add_argument("--controller", required=True, help="name of the [controllers.NAME] to export")
         if name == "sweep":
             cmd.add_argument("--workers", type=int, default=None,
                              help="worker threads/processes on this machine (default: all cores)")

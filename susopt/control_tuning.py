@@ -63,7 +63,6 @@ SIMPLEX = 0.15
 """Derivative-free: side of the initial simplex in scaled variables."""
 NONSMOOTH = ("smc",)
 """Controller kinds whose law has no finite derivative along the run: derivative-free."""
-UNITS = {"sky_gain": "N s/m", "ground_gain": "N s/m", "alpha": "–", "k1": "m^½/s^(3/2)", "k2": "m/s³"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,19 +86,15 @@ def controllers_of(config) -> list:
     return section("controllers", parse) or []
 
 
-ALIASES = {"skyhook": {"gain": "sky_gain"}, "groundhook": {"gain": "ground_gain"}}
-"""Config names of law parameters: a continuous skyhook (groundhook) has only its
-``gain``; the other Hook parameters have no effect there."""
-
-
 def tunable(ctrl) -> dict[str, Variable]:
-    """The controller's tunable names (as written after ``controllers.<name>.``)."""
-    values = ctrl.parameters()
-    scalar = [k for k, v in values.items() if v is not None and np.size(v) == 1]  # (LQR's K: a matrix)
-    names = {k: k for k in scalar}
-    if ctrl.kind in ALIASES and getattr(ctrl, "mode", "") == "continuous":
-        names = {a: k for a, k in ALIASES[ctrl.kind].items() if k in scalar}
-    out = {a: Variable(ctrl.name, "law", k, UNITS.get(k, "")) for a, k in names.items()}
+    """The controller's tunable names (as written after ``controllers.<name>.``):
+    the law parameters its kind registers (:data:`susopt.controllers.KINDS`) that the
+    controller has, and ``weights.<key>`` for each of its cost weights."""
+    from .controllers import KINDS
+    have = {k for k, v in ctrl.parameters().items() if v is not None and np.size(v) == 1}
+    kind = KINDS.get(ctrl.kind)
+    out = {name: Variable(ctrl.name, "law", key, unit)
+           for name, (key, unit) in (kind.tunable.items() if kind else ()) if key in have}
     for key in getattr(ctrl, "weights", {}) or {}:
         out[f"weights.{key}"] = Variable(ctrl.name, "weight", key, "")
     return out

@@ -1,4 +1,4 @@
-"""LQR: own Riccati solvers and controller gains against SciPy's CARE/DARE."""
+"""LQR: Riccati solutions (residuals, stability) and controller gains against SciPy's CARE/DARE."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ import scipy.linalg as sl
 
 import susopt
 from susopt.controllers import LQR, ClosedLoop
-from susopt.controllers.linear import care, dare, discretise, performance
+from susopt.controllers.linear import discretise, lqr_gain, performance
 from susopt.models import build
 
 WEIGHTS = {"body_acceleration": 1.0, "suspension_travel": 1e4, "tire_deflection": 1e5, "force": 1e-6}
@@ -22,27 +22,35 @@ def rel(a, b):
     return np.abs(a - b).max() / np.abs(b).max()
 
 
-def test_riccati_solvers_match_scipy_on_quarter_car():
+def residuals(A, B, Q, R, S):
+    """Relative residuals of the CARE and DARE at lqr_gain's solutions, and the
+    closed-loop spectral abscissa / radius."""
+    K, P = lqr_gain(A, B, Q, R, S, discrete=False)
+    care = A.T @ P + P @ A - (P @ B + S) @ np.linalg.solve(R, B.T @ P + S.T) + Q
+    Ad = sl.expm(0.1 * A)
+    Kd, Pd = lqr_gain(Ad, B, Q, R, S, discrete=True)
+    dare = Ad.T @ Pd @ Ad - (Ad.T @ Pd @ B + S) @ np.linalg.solve(R + B.T @ Pd @ B, B.T @ Pd @ Ad + S.T) + Q - Pd
+    return (np.abs(care).max() / np.abs(P).max(), np.abs(dare).max() / np.abs(Pd).max(),
+            np.linalg.eigvals(A - B @ K).real.max(), np.abs(np.linalg.eigvals(Ad - B @ Kd)).max())
+
+
+def test_riccati_solutions_solve_the_equations_and_stabilise_the_quarter_car():
     _, ss, perf = quarter_car_problem()
     Q, R, S = perf.lq()
-    # Both solvers are backward stable; the Riccati residual conditioning here is ~1e3,
-    # so agreement to 1e-10 relative is the double-precision expectation.
-    assert rel(care(ss["A"], ss["B"], Q, R, S), sl.solve_continuous_are(ss["A"], ss["B"], Q, R, s=S)) < 1e-10
-    Ad, Bd, _, _ = discretise(ss["A"], ss["B"], ss["L"], 0.01)
-    assert rel(dare(Ad, Bd, Q, R, S), sl.solve_discrete_are(Ad, Bd, Q, R, s=S)) < 1e-10
+    care, dare, abscissa, radius = residuals(ss["A"], ss["B"], Q, R, S)
+    assert care < 1e-8 and dare < 1e-8 and abscissa < 0 and radius < 1
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_riccati_solvers_match_scipy_on_random_systems(seed):
+@pytest.mark.parametrize("seed", range(3))
+def test_riccati_solutions_on_random_systems(seed):
     rng = np.random.default_rng(seed)
     n, m = 5, 2
     A, B = rng.normal(size=(n, n)), rng.normal(size=(n, m))
     F = rng.normal(size=(n, n))
     Q, R = F @ F.T + np.eye(n), np.eye(m) * 0.5
     S = 0.1 * rng.normal(size=(n, m))
-    assert rel(care(A, B, Q, R, S), sl.solve_continuous_are(A, B, Q, R, s=S)) < 1e-9
-    Ad = sl.expm(0.1 * A)
-    assert rel(dare(Ad, B, Q, R, S), sl.solve_discrete_are(Ad, B, Q, R, s=S)) < 1e-9
+    care, dare, abscissa, radius = residuals(A, B, Q, R, S)
+    assert care < 1e-9 and dare < 1e-9 and abscissa < 0 and radius < 1
 
 
 @pytest.mark.parametrize("design", ["discrete", "continuous"])

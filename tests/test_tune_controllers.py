@@ -306,3 +306,21 @@ def test_python_api_with_controller_objects(config, plain):
     assert result.tuned["peak_displacement"] == pytest.approx(
         plain(result.variables["controllers.sky.gain"])["peak_displacement"], rel=1e-12)
     assert ctrl.sky_gain == 3000.0
+
+
+def test_weights_of_every_mpc_term_are_tunable_and_rebuild_the_qp():
+    """A force_rate weight (a term beyond the outputs and the force) is a
+    tunable variable like the others; setting it rebuilds the QP."""
+    from susopt.control_tuning import Problem, tunable
+    config = susopt.load("configs/control_mpc_kit.toml")
+    ctrl = {c.name: c for c in susopt.controllers.section(config)}["mpc_kalman"]
+    names = tunable(ctrl)
+    assert {"weights.force_rate", "weights.force", "weights.body_acceleration"} <= set(names)
+    from susopt.schema import Table
+    spec = tuning.parse(Table({"objective": "peak_displacement", "variables": {
+        "controllers.mpc_kalman.weights.force_rate": [1e-11, 1e-7]}}, "t", "tune"), config)
+    problem = Problem(config.simulation(compile=False), config.params, spec, config.band, "t", ctrl)
+    first = problem.controller.solver
+    problem.apply({"controllers.mpc_kalman.weights.force_rate": 1e-8})
+    assert problem.controller.solver is not first and problem.controller.weights["force_rate"] == 1e-8
+    assert ctrl.weights["force_rate"] == 1e-9

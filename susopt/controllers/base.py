@@ -246,8 +246,11 @@ class Controller:
 class Result:
     """One closed-loop run: ``trajectory`` (states, outputs, road on the
     simulation grid), ``forces`` (n_u × (N+1), N), ``commands`` per controller
-    sample (n_u × n_samples), ``power`` delivered by each actuator
-    (n_u × (N+1), W; negative: dissipated) and ``solve_times`` (s)."""
+    sample (n_u × n_samples, as applied), ``power`` delivered by each actuator
+    (n_u × (N+1), W; negative: dissipated), ``solve_times`` (s), the commands
+    as computed (``sent``: earlier than applied by the controller's delay), the
+    ``measurements`` the controller saw per sample and the ``road`` at the
+    controller samples (n_w × (n_samples + preview))."""
 
     controller: Controller
     trajectory: Trajectory
@@ -255,6 +258,9 @@ class Result:
     commands: np.ndarray
     power: np.ndarray
     solve_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sent: np.ndarray | None = None
+    measurements: np.ndarray | None = None
+    road: np.ndarray | None = None
 
     def metrics(self, band: float | None = None) -> dict:
         """DESIGN.md metrics plus max_force (N), energy_used (J: positive
@@ -430,19 +436,53 @@ class ClosedLoop:
         W, Wc = self.disturbances()
         ctrl.reset()
         use_loop = loop if loop is not None else ctrl.law() is None
+        measured = None
         if not use_loop:
             X, _, _, CMD = self._rollout(x0, W, Wc[:, :self.n_samples], plant.p, ctrl.theta())
+            sent = CMD
         else:
-            stages = np.vstack([W[:, 0:-1:2], W[:, 1::2], W[:, 2::2]])
-            X = np.empty((model.x.numel(), self.n_ext + 1))
-            CMD = np.empty((plant.n_u, self.n_samples))
-            X[:, 0] = x0
-            for j in range(self.n_samples):
-                k = j * self.m
-                CMD[:, j] = ctrl.command(j * ctrl.dt, X[:, k], Wc[:, j:j + ctrl.preview + 1])
-                X[:, k + 1:k + self.m + 1] = self._period(X[:, k], CMD[:, j], stages[:, k:k + self.m],
-                                                          plant.p, sim.dt)[0]
+            X, CMD, sent, measured = self._loop(x0, W, Wc)
         F, Y, P = self._logs(X, CMD, W[:, ::2], plant.p)
         n = sim.n_steps + 1
         trajectory = Trajectory(sim, plant.params, X[:, :n], Y[:, :n], W[:, :2 * n - 1:2])
-        return Result(ctrl, trajectory, F[:, :n], CMD, P[:, :n], np.asarray(ctrl.solve_times))
+        return Result(ctrl, trajectory, F[:, :n], CMD, P[:, :n], np.asarray(ctrl.solve_times), sent, measured,
+                      Wc)
+
+    @cached_property
+    def _sensors(self):
+        """``(x, cmd, w, p) -> y``: the controller's sensor outputs of the plant."""
+        model = self.commanded_model
+        idx = [model.output_names.index(n) for n in self.controller.sensors]
+        y = ca.vertcat(*model.outputs.values())[idx]
+        return Evaluator(self._fn(ca.Function("sensors", [model.x, model.u, model.w, model.p], [y])))
+
+    def _loop(self, x0, W, Wc):
+        """Python loop over controller samples: measure (the full state, or the
+        controller's sensors plus seeded Gaussian noise, with the force applied
+        just before the sample), command, apply ``delay`` samples later.
+        Returns (X, applied commands, computed commands, measurements)."""
+        ctrl, sim, plant = self.controller, self.simulation, self.plant
+        stages = np.vstack([W[:, 0:-1:2], W[:, 1::2], W[:, 2::2]])
+        X = np.empty((sim.model.x.numel(), self.n_ext + 1))
+        X[:, 0] = x0
+        sent = np.empty((plant.n_u, self.n_samples))
+        applied = np.zeros((plant.n_u, self.n_samples))
+        sensors, delay = getattr(ctrl, "sensors", ()), getattr(ctrl, "delay", 0)
+        if sensors:
+            rng = np.random.default_rng(ctrl.estimator.seed)
+            sigma = ctrl.noise
+        measured = np.empty((len(sensors) or X.shape[0], self.n_samples))
+        for j in range(self.n_samples):
+            k = j * self.m
+            if sensors:
+                before = applied[:, j - 1] if j else np.zeros(plant.n_u)
+                y = np.ravel(self._sensors(X[:, k], before, W[:, 2 * k], plant.p)[0])
+                measured[:, j] = y + sigma * rng.standard_normal(y.size)
+            else:
+                measured[:, j] = X[:, k]
+            sent[:, j] = ctrl.command(j * ctrl.dt, measured[:, j], Wc[:, j:j + ctrl.preview + 1])
+            if j >= delay:
+                applied[:, j] = sent[:, j - delay]
+            X[:, k + 1:k + self.m + 1] = self._period(X[:, k], applied[:, j], stages[:, k:k + self.m],
+                                                      plant.p, sim.dt)[0]
+        return X, applied, sent, measured

@@ -22,9 +22,9 @@ between samples (first-order hold):
 ``x_{k+1} = Ad x_k + Bd u_k + L0 w_k + L1 w_{k+1}``, from one matrix
 exponential of the augmented system.
 
-The Riccati solvers are written here (matrix sign function for the CARE,
-structured doubling for the DARE) so that the tests can check them against
-SciPy's Schur-based ``solve_continuous_are`` / ``solve_discrete_are``.
+The Riccati equations are solved by SciPy's Schur-based
+``scipy.linalg.solve_continuous_are`` / ``solve_discrete_are`` (cross term S
+passed as ``s``).
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from scipy.linalg import expm
 
 ALIASES = {"body_acceleration": "acceleration", "suspension_travel": "travel",
            "body_displacement": "displacement", "tire_load": "tire_load_ratio"}
@@ -94,6 +93,7 @@ def discretise(A, B, L, T: float):
     M = np.zeros((n, n))
     M[:nx, :nx], M[:nx, nx:nx + nu], M[:nx, nx + nu:nx + nu + nw] = A, B, L
     M[nx + nu:nx + nu + nw, nx + nu + nw:] = np.eye(nw)  # d/dt w = slope
+    from scipy.linalg import expm
     E = expm(M * T)
     Ad, Bd = E[:nx, :nx], E[:nx, nx:nx + nu]
     Gw, Gs = E[:nx, nx + nu:nx + nu + nw], E[:nx, nx + nu + nw:]
@@ -101,61 +101,47 @@ def discretise(A, B, L, T: float):
     return Ad, Bd, Gw - Gs / T, Gs / T
 
 
-def care(A, B, Q, R, S=None, tol: float = 1e-13, max_iter: int = 100) -> np.ndarray:
-    """Stabilising solution P of AᵀP + PA − (PB + S)R⁻¹(BᵀP + Sᵀ) + Q = 0.
-
-    Matrix sign function of the Hamiltonian with determinant scaling
-    (Roberts 1971; Byers 1987); P solves [W12; W22 + I] P = −[W11 + I; W21].
-    """
-    n = A.shape[0]
-    S = np.zeros(B.shape) if S is None else S
-    Ri = np.linalg.inv(R)
-    Ab, Qb, G = A - B @ Ri @ S.T, Q - S @ Ri @ S.T, B @ Ri @ B.T
-    Z = np.block([[Ab, -G], [-Qb, -Ab.T]])
-    for _ in range(max_iter):
-        Zi = np.linalg.inv(Z)
-        c = abs(np.linalg.det(Z)) ** (1.0 / (2 * n))
-        Zn = 0.5 * (Z / c + c * Zi)
-        done = np.linalg.norm(Zn - Z, 1) <= tol * np.linalg.norm(Zn, 1)
-        Z = Zn
-        if done:
-            break
-    else:
-        raise RuntimeError("care: sign iteration did not converge")
-    W11, W12, W21, W22 = Z[:n, :n], Z[:n, n:], Z[n:, :n], Z[n:, n:]
-    I = np.eye(n)
-    P = np.linalg.lstsq(np.vstack([W12, W22 + I]), -np.vstack([W11 + I, W21]), rcond=None)[0]
-    return 0.5 * (P + P.T)
-
-
-def dare(A, B, Q, R, S=None, tol: float = 1e-14, max_iter: int = 100) -> np.ndarray:
-    """Stabilising solution P of P = AᵀPA − (AᵀPB + S)(R + BᵀPB)⁻¹(BᵀPA + Sᵀ) + Q.
-
-    Structured doubling algorithm (Chu, Fan, Lin & Wang 2004) on the
-    cross-term-free form Ā = A − BR⁻¹Sᵀ, Q̄ = Q − SR⁻¹Sᵀ, G = BR⁻¹Bᵀ.
-    """
-    n = A.shape[0]
-    S = np.zeros(B.shape) if S is None else S
-    Ri = np.linalg.inv(R)
-    Ak, Hk, Gk = A - B @ Ri @ S.T, Q - S @ Ri @ S.T, B @ Ri @ B.T
-    I = np.eye(n)
-    for _ in range(max_iter):
-        W = I + Gk @ Hk
-        AW = Ak @ np.linalg.inv(W)  # A_k (I + G_k H_k)^-1
-        Hn = Hk + Ak.T @ Hk @ np.linalg.solve(W, Ak)
-        Gk, Ak = Gk + AW @ Gk @ Ak.T, AW @ Ak
-        done = np.linalg.norm(Hn - Hk, 1) <= tol * np.linalg.norm(Hn, 1)
-        Hk = Hn
-        if done:
-            return 0.5 * (Hk + Hk.T)
-    raise RuntimeError("dare: doubling did not converge")
-
-
 def lqr_gain(A, B, Q, R, S=None, discrete: bool = True):
     """(K, P): u = −K x minimises Σ (or ∫) xᵀQx + 2xᵀSu + uᵀRu."""
+    from scipy.linalg import solve_continuous_are, solve_discrete_are
     S = np.zeros(B.shape) if S is None else S
     if discrete:
-        P = dare(A, B, Q, R, S)
-        return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A + S.T), P
-    P = care(A, B, Q, R, S)
-    return np.linalg.solve(R, B.T @ P + S.T), P
+        P = solve_discrete_are(A, B, Q, R, s=S)
+        return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A + S.T), 0.5 * (P + P.T)
+    P = solve_continuous_are(A, B, Q, R, s=S)
+    return np.linalg.solve(R, B.T @ P + S.T), 0.5 * (P + P.T)
+
+
+@dataclass
+class DiscretePlant:
+    """The model's state space sampled at ``dt`` (s), with named signals:
+    ``x_{k+1} = A x_k + B u_k + L0 w_k + L1 w_{k+1}``,
+    ``y_k = C x_k + D u_k + E w_k`` (every model output; ZOH on the force u,
+    first-order hold on the road w, :func:`discretise`). Linear models are
+    exact; a nonlinear model is linearised by its ``state_space`` (at the
+    static equilibrium)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    L0: np.ndarray
+    L1: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    E: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    disturbances: tuple[str, ...]
+    outputs: tuple[str, ...]
+    dt: float
+
+    @classmethod
+    def of(cls, model, params: Mapping[str, float], dt: float) -> "DiscretePlant":
+        ss = model.state_space(dict(params))
+        Ad, Bd, L0, L1 = discretise(ss["A"], ss["B"], ss["L"], dt)
+        return cls(Ad, Bd, L0, L1, ss["C"], ss["D"], ss["E"], tuple(model.states), tuple(model.inputs),
+                   tuple(model.disturbances), tuple(model.output_names), float(dt))
+
+    def rows(self, names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(C, D, E) rows of the outputs ``names``."""
+        idx = [self.outputs.index(n) for n in names]
+        return self.C[idx], self.D[idx], self.E[idx]

@@ -14,8 +14,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..schema import Key, nonnegative, positive
 from .base import Active, Controller
-from .linear import discretise, lqr_gain, performance
+from .linear import discretise, lqr_gain, output_names, performance
+from .registry import register
 
 DEFAULT_WEIGHTS = {"body_acceleration": 1.0, "suspension_travel": 1.0e4, "tire_deflection": 1.0e5,
                    "force": 1.0e-6}
@@ -26,10 +28,11 @@ class LQR(Controller):
 
     kind = "lqr"
 
-    def __init__(self, name=None, dt=0.01, weights=None, design="discrete", force_limit=np.inf):
+    def __init__(self, name=None, dt=0.01, weights=None, design="discrete", force_limit=np.inf,
+                 model_params=None):
         if design not in ("discrete", "continuous"):
             raise ValueError(f"design must be 'discrete' or 'continuous', got {design!r}")
-        super().__init__(name, dt, Active(force_limit))
+        super().__init__(name, dt, Active(force_limit), model_params=model_params)
         self.weights = dict(weights or DEFAULT_WEIGHTS)
         self.design = design
         self.K = None
@@ -50,3 +53,34 @@ class LQR(Controller):
 
     def parameters(self):
         return {"K": self.K}
+
+
+def read_weights(table, context) -> dict[str, float]:
+    """The ``weights`` sub-table (output name or ``force`` -> weight; default
+    :data:`DEFAULT_WEIGHTS`), checked against the model's outputs."""
+    w = table.table("weights")
+    model = context.model
+    values = {}
+    for key in list(w.data) or list(DEFAULT_WEIGHTS):
+        values[key] = w.get(key, DEFAULT_WEIGHTS.get(key), check=nonnegative)
+        if key != "force":
+            try:
+                output_names(model, key)
+            except KeyError as exc:
+                raise w.error(key, exc.args[0]) from None
+    w.finish()
+    _, R, _ = performance(model, model.state_space(dict(context.params)), values).lq()
+    if np.linalg.eigvalsh(R).min() <= 0:
+        raise w.error("force", "the weights put no cost on the actuator force: give `force` a weight > 0")
+    return values
+
+
+def _build(name, values, table, context):
+    return LQR(name, values["dt"], read_weights(table, context), values["design"],
+               values.get("force_limit", np.inf))
+
+
+register("lqr", "linear-quadratic regulator u = -K x (state feedback)", 0.01, _build,
+         Key("design", "str", "discrete", "", "Riccati equation of the sampled (discrete) or continuous plant",
+             choices=("discrete", "continuous")),
+         Key("force_limit", "float", None, "N", "actuator saturation", check=positive))

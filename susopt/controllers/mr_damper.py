@@ -32,7 +32,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..schema import Key, fraction, nonnegative, positive
 from .base import Actuator, Controller
+from .registry import REPLACES, register, replaces
 
 
 @dataclass(frozen=True)
@@ -90,3 +92,28 @@ class MRSkyhook(Controller):
         i_next = xc + lag * (i_cmd - xc)
         self._law = ca.Function("mr_damper", [xc, x, w, theta], [i_next, i_next], ["xc", "x", "w", "theta"],
                                 ["command", "xc_next"])
+
+
+_DAMPER = {"c0_a": ("N s/m", "viscous coefficient at 0 A"), "c0_b": ("N s/(m A)", "viscous coefficient per A"),
+           "fc_a": ("N", "yield force at 0 A"), "fc_b": ("N/A", "yield force per A"),
+           "i_max": ("A", "largest coil current"), "v_ref": ("m/s", "velocity scale of the smoothed Coulomb term")}
+
+
+def _build(name, values, table, context):
+    damper = MRDamper(**{k: values[k] for k in _DAMPER})
+    return MRSkyhook(name, values["dt"], sky_gain=values["sky_gain"], ground_gain=values["ground_gain"],
+                     alpha=values["alpha"], eta=values["eta"], damper=damper,
+                     replaces=replaces(table, values, context))
+
+
+register("mr_damper", "MR damper (Bingham model) driven by a hybrid sky/groundhook force request", 0.001,
+         _build,
+         Key("sky_gain", "float", 3000.0, "N s/m", "skyhook gain of the force request", check=nonnegative),
+         Key("ground_gain", "float", 0.0, "N s/m", "groundhook gain of the force request", check=nonnegative),
+         Key("alpha", "float", 1.0, "-", "share of the skyhook law", check=fraction),
+         Key("eta", "float", 190.0, "1/s", "rate of the coil current lag", check=positive),
+         *(Key(k, "float", getattr(MRDamper, k), unit, doc, check=nonnegative if k.endswith("_a") else positive)
+           for k, (unit, doc) in _DAMPER.items()),
+         REPLACES,
+         tunable={"sky_gain": ("sky_gain", "N s/m"), "ground_gain": ("ground_gain", "N s/m"),
+                  "alpha": ("alpha", "-")})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import casadi as ca
 
 from .base import Controller
+from .registry import register
 
 
 class Passive(Controller):
@@ -17,3 +18,10 @@ class Passive(Controller):
         xc, x, w, theta = self.symbols()
         self._law = ca.Function("passive", [xc, x, w, theta], [ca.DM.zeros(plant.n_u), xc],
                                 ["xc", "x", "w", "theta"], ["command", "xc_next"])
+
+
+def _build(name, values, table, context):
+    return Passive(name, values["dt"])
+
+
+register("passive", "the passive suspension: no actuator force", 0.001, _build)

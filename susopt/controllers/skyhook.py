@@ -29,7 +29,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..schema import Key, fraction, nonnegative, positive
 from .base import Active, Controller, VariableDamper
+from .registry import REPLACES, ParamError, register, replaces
 
 MODES = ("continuous", "on_off")
 
@@ -49,7 +51,10 @@ class Hook(Controller):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "on_off" and not semi_active:
-            raise ValueError("the on_off law is semi-active only")
+            raise ParamError("mode", "the on_off law is semi-active only (set semi_active = true)")
+        if semi_active and not 0 <= c_min < c_max:
+            raise ParamError("c_max", f"the damper range needs 0 <= c_min < c_max, got c_min = {c_min!r}, "
+                             f"c_max = {c_max!r} N s/m")
         actuator = VariableDamper(c_min, c_max) if semi_active else Active(force_limit)
         super().__init__(name, dt, actuator, replaces=replaces if semi_active else (), model_params=model_params)
         self.mode, self.semi_active = mode, semi_active
@@ -101,3 +106,48 @@ def hybrid(name=None, **options) -> Hook:
     hook = Hook(name or "hybrid", **options)
     hook.kind = "hybrid"
     return hook
+
+
+# -- config ------------------------------------------------------------------------
+UNIT = "N s/m"
+KEYS = (Key("mode", "str", "continuous", "", "semi-active law: clipped continuous or two-state on/off",
+            choices=MODES),
+        Key("semi_active", "bool", True, "", "variable damper (true) or force actuator (false)"),
+        Key("c_min", "float", 300.0, UNIT, "lowest damping of the variable damper", check=nonnegative),
+        Key("c_max", "float", 4000.0, UNIT, "highest damping of the variable damper (> c_min)", check=positive),
+        Key("force_limit", "float", None, "N", "saturation of the active law (semi_active = false)",
+            check=positive),
+        REPLACES)
+
+
+def _options(values, table, context) -> dict:
+    semi = values["semi_active"]
+    if semi and "force_limit" in table:
+        raise table.error("force_limit", "a semi-active damper is limited by its range c_min..c_max; "
+                          "force_limit applies with semi_active = false")
+    return dict(dt=values["dt"], mode=values["mode"], semi_active=semi, c_min=values["c_min"],
+                c_max=values["c_max"], force_limit=np.inf if semi else values.get("force_limit", np.inf),
+                replaces=replaces(table, values, context) if semi else ())
+
+
+def _build(factory):
+    return lambda name, values, table, context: factory(name, gain=values["gain"],
+                                                        **_options(values, table, context))
+
+
+def _build_hybrid(name, values, table, context):
+    return hybrid(name, sky_gain=values["sky_gain"], ground_gain=values["ground_gain"], alpha=values["alpha"],
+                  **_options(values, table, context))
+
+
+register("skyhook", "skyhook damper: F_d = -gain * body velocity", 0.001, _build(skyhook),
+         Key("gain", "float", 3000.0, UNIT, "skyhook gain c_sky", check=nonnegative), *KEYS,
+         tunable={"gain": ("sky_gain", UNIT), "alpha": ("alpha", "-")})
+register("groundhook", "groundhook damper: F_d = gain * wheel velocity", 0.001, _build(groundhook),
+         Key("gain", "float", 3000.0, UNIT, "groundhook gain c_gnd", check=nonnegative), *KEYS,
+         tunable={"gain": ("ground_gain", UNIT), "alpha": ("alpha", "-")})
+register("hybrid", "hybrid: alpha * skyhook + (1 - alpha) * groundhook", 0.001, _build_hybrid,
+         Key("sky_gain", "float", 3000.0, UNIT, "skyhook gain c_sky", check=nonnegative),
+         Key("ground_gain", "float", 3000.0, UNIT, "groundhook gain c_gnd", check=nonnegative),
+         Key("alpha", "float", 0.5, "-", "share of the skyhook law", check=fraction), *KEYS,
+         tunable={"sky_gain": ("sky_gain", UNIT), "ground_gain": ("ground_gain", UNIT), "alpha": ("alpha", "-")})

@@ -31,7 +31,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..schema import Key, nonnegative, positive
 from .base import Active, Controller
+from .registry import register
 
 
 class SuperTwisting(Controller):
@@ -85,3 +87,22 @@ class SuperTwisting(Controller):
         x0 = ca.SX.sym("x0", m.x.numel())
         self._start = ca.Function("start", [x0], [ca.vertcat(self.at_state(plant.body_velocity, x0),
                                                              ca.DM.zeros(n))])
+
+
+def _build(name, values, table, context):
+    bound = values["bound"]
+    return SuperTwisting(name, values["dt"], sky_gain=values["sky_gain"], ground_gain=values["ground_gain"],
+                         k1=values.get("k1", 1.5 * np.sqrt(bound)), k2=values.get("k2", 1.1 * bound),
+                         force_limit=values.get("force_limit", np.inf))
+
+
+register("smc", "integral super-twisting sliding mode around the active sky/groundhook law", 0.001, _build,
+         Key("sky_gain", "float", 3000.0, "N s/m", "skyhook gain of the nominal law", check=nonnegative),
+         Key("ground_gain", "float", 0.0, "N s/m", "groundhook gain of the nominal law", check=nonnegative),
+         Key("bound", "float", 20.0, "m/s^3", "bound L on the disturbance rate: k1 = 1.5 sqrt(L), k2 = 1.1 L",
+             check=positive),
+         Key("k1", "float", None, "m^(1/2)/s^(3/2)", "super-twisting gain (default from bound)", check=positive),
+         Key("k2", "float", None, "m/s^3", "super-twisting gain (default from bound)", check=positive),
+         Key("force_limit", "float", None, "N", "actuator saturation", check=positive),
+         tunable={"sky_gain": ("sky_gain", "N s/m"), "ground_gain": ("ground_gain", "N s/m"),
+                  "k1": ("k1", "m^(1/2)/s^(3/2)"), "k2": ("k2", "m/s^3")})
