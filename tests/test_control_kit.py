@@ -87,6 +87,7 @@ def test_kalman_estimate_converges_on_noise_free_sensors():
     assert np.abs(np.linalg.eigvals(dp.A - K @ Cs @ dp.A)).max() < 1
 
 
+@pytest.mark.filterwarnings("ignore:settling_time")
 def test_docs_script_reproduces_the_closed_loop():
     text = (Path(__file__).parents[1] / "docs" / "control.md").read_text()
     code = re.search(r"<!-- example: custom-mpc -->\n```python\n(.*?)```", text, re.S).group(1)
@@ -119,8 +120,7 @@ horizon = 20
     ("[controllers.mpc.estimator]\nsensors = [\"suspension_travel\"]\nnoise = { suspension_travel = -1.0 }\n",
      "controllers.mpc.estimator.noise.suspension_travel", ">= 0"),
     ("[controllers.mpc.estimator]\nkind = \"kalman\"\n", "controllers.mpc.estimator.sensors", "at least one sensor"),
-    ("[controllers.mpc.weights]\nforce_rate = 1e-9\nsuspension_travel = 1.0\n", "controllers.mpc.weights.force",
-     "DARE"),
+    ("[controllers.mpc.weights]\nsuspension_travel = 1.0\n", "controllers.mpc.weights.force", "DARE"),
 ])
 def test_bad_mpc_config_is_one_line_exit_2(write_toml, run_cli, edit, key, words):
     code, _, err = run_cli("control", write_toml(BASE + edit))

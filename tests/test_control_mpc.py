@@ -112,3 +112,26 @@ def test_unconstrained_mpc_gives_lqr_input_on_the_half_car():
     u = mpc.command(0.0, x0, np.zeros((4, 31)))
     assert u.shape == (2,)
     assert np.allclose(u, -K @ x0, rtol=1e-6, atol=1e-6 * np.abs(K @ x0).max())
+
+
+def test_unconstrained_mpc_with_a_rate_weight_gives_the_augmented_lqr_input():
+    """With a force_rate weight the terminal cost is the DARE of the state
+    [x; u_prev] with input Δu: the unconstrained MPC applies that LQR's move
+    (and needs no force weight, here on the half car: two forces, one heave)."""
+    model = build("half_car")
+    sim = susopt.Simulation(model, susopt.roads.Excitation(), t_end=0.2, dt=1e-3, compile=False)
+    weights = {"body_acceleration": 1.0, "suspension_travel": 1e4, "force_rate": 1e-9}
+    mpc = MPC(dt=0.01, horizon=30, weights=weights, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000)
+    ClosedLoop(mpc, sim, compile=False)
+    ss = model.state_space()
+    Q, R, S = performance(model, ss, {k: v for k, v in weights.items() if k != "force_rate"}).lq()
+    Ad, Bd, _, _ = discretise(ss["A"], ss["B"], ss["L"], 0.01)
+    nx, nu = Bd.shape
+    W = np.block([[Q, S], [S.T, R]])
+    Aa = np.block([[Ad, Bd], [np.zeros((nu, nx)), np.eye(nu)]])
+    K, _ = lqr_gain(Aa, np.vstack([Bd, np.eye(nu)]), W, R + 1e-9 / 0.01 ** 2 * np.eye(nu), W[:, nx:])
+    x0 = np.zeros(8)
+    x0[[0, 1, 4]] = [0.01, 0.005, -0.1]
+    u = mpc.command(0.0, x0, np.zeros((4, 31)))
+    expected = -K @ np.concatenate([x0, np.zeros(nu)])
+    assert np.allclose(u, expected, rtol=1e-5, atol=1e-5 * np.abs(expected).max())

@@ -30,14 +30,16 @@ v_0..v_{N−1}, z_0..z_{N−1}, s_0..s_{N−1}] (v the input increments, only
 with a ``force_rate`` term; z the
 signals with a weight or bound, s the slacks of the soft bounds):
 
-    min  Σ_j z_jᵀ Qz z_j + u_jᵀ R u_j + v_jᵀ Rv v_j + x_Nᵀ P x_N + ρ Σ_j 1ᵀ s_j
+    min  Σ_j z_jᵀ Qz z_j + u_jᵀ R u_j + v_jᵀ Rv v_j + terminal + ρ Σ_j 1ᵀ s_j
     s.t. x_0 = x̂_{k+d},  x_{j+1} = A x_j + B u_j + L0 w_j + L1 w_{j+1},
          z_j = C x_j + D u_j + E w_j,  v_j = u_j − u_{j−1} (u_{−1} the last command),
          u_lo <= u_j <= u_hi,  T r_lo <= v_j <= T r_hi              (hard)
          z_lo − s_j <= z_j <= z_hi + s_j,  s_j >= 0                  (soft)
 
-Rv = w_rate / T², P the DARE solution of the stage cost without the rate term
-(``terminal = "dare"``; "none": no terminal cost). Each step only the
+Rv = w_rate / T²; the terminal cost is the infinite-horizon tail of the same
+stage cost (``terminal = "dare"``; "none": no terminal cost): the DARE on x,
+or, with a rate weight, on the state [x; u_{j−1}] with input v_j (then the
+term is [x_N; u_{N−1}]ᵀ P [x_N; u_{N−1}], and a force weight is not needed). Each step only the
 equality right-hand sides change (the QP vectors l, u); OSQP is warm-started
 with the previous solution shifted by one stage. OSQP adapts its ADMM step ρ
 every 25 iterations (an iteration count, so the iterates do not depend on the
@@ -234,13 +236,19 @@ class MPC(Controller):
         C, D, E = dp.rows(rows)
         q = np.array([qz.get(n, 0.0) for n in rows])
         Q, R, S = C.T @ np.diag(q) @ C, np.diag(r) + D.T @ np.diag(q) @ D, C.T @ np.diag(q) @ D
-        if self.terminal == "dare":
-            if np.linalg.eigvalsh(R).min() <= 0:
-                raise ParamError("weights.force", "the DARE terminal cost needs a cost on the force: give "
-                                 "`force` a weight > 0 (or terminal = 'none')")
-            self.K, P = lqr_gain(dp.A, dp.B, Q, R, S)
+        nx = dp.A.shape[0]
+        if self.terminal == "none":
+            self.K, P = None, np.zeros((nx + nu, nx + nu))
+        elif rv.any():  # the tail of the stage cost with the rate term: state [x; u_prev], input Δu
+            W = np.block([[Q, S], [S.T, R]])
+            Aa = np.block([[dp.A, dp.B], [np.zeros((nu, nx)), np.eye(nu)]])
+            self.K, P = lqr_gain(Aa, np.vstack([dp.B, np.eye(nu)]), W, R + np.diag(rv), W[:, nx:])
         else:
-            self.K, P = None, np.zeros_like(dp.A)
+            if np.linalg.eigvalsh(R).min() <= 0:
+                raise ParamError("weights.force", "the DARE terminal cost needs a cost on the force or its "
+                                 "rate: give `force` or `force_rate` a weight > 0 (or terminal = 'none')")
+            self.K, P = lqr_gain(dp.A, dp.B, Q, R, S)
+            P = np.block([[P, np.zeros((nx, nu))], [np.zeros((nu, nx + nu))]])
         self.signals = tuple(rows)
         soft = [i for i, n in enumerate(rows) if n in zlo]
         rate = any(t.signal == "force_rate" for t in (*self.costs, *self.bounds))
@@ -279,13 +287,21 @@ class MPC(Controller):
             blocks.append(sp.hstack([b if b is not None else zero(height, c) for b, c in zip(parts, cols)]))
         A = sp.vstack(blocks).tocsc()
         self.row_offsets = np.cumsum([0] + [b.shape[0] for b in blocks])
-        Pq = sp.block_diag([zero(nx * N, nx * N), sp.csc_matrix(P), sp.kron(I(N), sp.diags(r)),
+        Pq = sp.block_diag([zero(nx * N, nx * N), sp.csc_matrix(P[:nx, :nx]), sp.kron(I(N), sp.diags(r)),
                             sp.kron(I(N), sp.diags(rv[:nv])), sp.kron(I(N), sp.diags(q)), zero(nS, nS)]).tocsc()
+        # terminal cost on [x_N; u_{N-1}] (the u part is zero without a rate term)
+        xN, uN = np.arange(nX - nx, nX), nX + nu * (N - 1) + np.arange(nu)
+        T = sp.lil_matrix(Pq.shape)
+        T[np.ix_(xN, uN)], T[np.ix_(uN, xN)], T[np.ix_(uN, uN)] = P[:nx, nx:], P[nx:, :nx], P[nx:, nx:]
+        Pq = (Pq + T.tocsc()).tocsc()
         qv = np.concatenate([np.zeros(nX + nU + nV + nZ), np.full(nS, self.rho)])
-        zs = np.where(q > 0, 1.0 / np.sqrt(np.where(q > 0, q, 1.0)), self.state_scale)
+        # a soft-bounded signal and its slack in units of its bound; weighted signals to unit weight
+        bound = np.full(nz, self.state_scale)
+        bound[soft] = np.maximum(np.abs(slo), np.abs(shi))
+        zs = np.where(q > 0, 1.0 / np.sqrt(np.where(q > 0, q, 1.0)), bound)
         su = self.force_scale
         scale = np.concatenate([np.full(nX, self.state_scale), np.full(nU + nV, su), np.tile(zs, N),
-                                np.full(nS, self.state_scale)])
+                                np.tile(bound[soft], N)])
         A = A @ sp.diags(scale)
         row_scale = 1.0 / np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
         A = (sp.diags(row_scale) @ A).tocsc()
