@@ -136,9 +136,13 @@ force_limit = 1500.0
 def test_python_api_returns_a_result_that_saves_exactly_the_cli_files(write_toml, tmp_path):
     import json
 
+    import tomllib
+
     import susopt
     import susopt.controllers
-    result = susopt.controllers.control(write_toml(API_CONFIG))
+    result = susopt.control(write_toml(API_CONFIG))
+    from_dict = susopt.control(tomllib.loads(API_CONFIG))  # a dict of the same tables
+    assert from_dict.metrics.equals(result.metrics)
     assert list(result.metrics["controller"]) == ["passive", "lqr"] and result.status == "solved"
     assert not (tmp_path / "api").exists()
     folder = result.save(tmp_path / "api")

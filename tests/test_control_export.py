@@ -61,6 +61,7 @@ def test_exported_c_controller_equals_python(write_toml, run_cli, tmp_path):
     mpc = {c.name: c for c in susopt.controllers.section(config)}["mpc"]
     loop = ClosedLoop(mpc, config.simulation(compile=False), config.params).run()
     assert np.allclose(loop.sent[0], python, rtol=1e-9, atol=1e-9)
+    assert np.array_equal(loop.commands[0, 1:], loop.sent[0, :-1])  # applied one sample (the delay) later
     assert list(vectors.columns[:2]) == ["body_acceleration", "suspension_travel"]
 
 

@@ -218,6 +218,10 @@ inputs; the C forces equal them to 1e-6 relative.
 Inputs per step, in the columns of `test_vectors.csv`: the measurement
 ({sensors}), then the road preview: {preview} samples of every disturbance
 (the road at this and the next samples, sample-major).
+
+The force computed at step k is applied from step k + {delay} (the computation
+delay): in the closed loop (`susopt control`, `trajectories.csv`) it is the held
+command `<name>.command.<input>` at t = (k + {delay}) * {dt:g} s.
 """
 
 
