@@ -126,3 +126,16 @@ def test_bad_mpc_config_is_one_line_exit_2(write_toml, run_cli, edit, key, words
     code, _, err = run_cli("control", write_toml(BASE + edit))
     line = err.strip()
     assert code == 2 and "\n" not in line and key in line and words in line, line
+
+
+def test_model_params_give_the_mpc_its_own_design_model():
+    """``MPC(model_params=...)``: the prediction model has those values, the
+    plant keeps its own (robustness studies)."""
+    sim, _ = sim_of("quarter_car", t_end=0.3)
+    nominal, heavy = MPC(horizon=10), MPC(horizon=10, model_params={"sprung_mass": 450.0})
+    for c in (nominal, heavy):
+        ClosedLoop(c, sim)
+    assert heavy.plant.params["sprung_mass"] == 450.0
+    assert not np.allclose(heavy.discrete.A, nominal.discrete.A)
+    run = ClosedLoop(heavy, sim).run()
+    assert run.trajectory.params["sprung_mass"] == nominal.plant.params["sprung_mass"] != 450.0
