@@ -168,7 +168,9 @@ class Export(Result):
         folder.csv("test_vectors.csv", self.vectors)
         folder.text("README.md", README.format(name=self.name, command=self.build, dt=ctrl.dt, N=ctrl.N,
                                                delay=ctrl.delay, sensors=", ".join(columns(ctrl)[0]),
-                                               preview=ctrl.n_road))
+                                               road=ROAD[bool(ctrl.n_road)].format(n=ctrl.n_road),
+                                               commands=", ".join(f"{self.name}.command.{n}"
+                                                                  for n in ctrl.plant.model.inputs)))
 
 
 def export(config, controller: str) -> Export:
@@ -199,7 +201,7 @@ MPC sampled every {dt:g} s, horizon {N} samples, delay {delay} samples, exported
 `susopt export`. Dependency-free C99: the OSQP solver with this controller's QP
 data (`osqp/`, OSQP code generation) and the controller functions
 (`controller_fns.c`: estimator, delay compensation, QP bounds, first move, warm
-start; CasADi code generation).
+start; CasADi code generation). `main.c` is a test harness.
 
 Build (in this folder):
 
@@ -209,20 +211,25 @@ Run:
 
     ./{name} test_vectors.csv
 
-(`./{name} test_vectors.csv timings.txt` also writes the wall time of every step in s)
-prints the force (N) of every controller step, one line per row of
-`test_vectors.csv` (several actuators: comma-separated). The last column(s) of
-`test_vectors.csv` hold the force the Python controller computed from the same
-inputs; the C forces equal them to 1e-6 relative.
+It prints the force (N) of every controller step, one line per row of
+`test_vectors.csv` (several actuators: comma-separated, in the order of the
+`force` columns). The last column(s) of `test_vectors.csv` hold the force the
+Python controller computed from the same inputs; the C forces equal them to
+1e-6 relative. `./{name} test_vectors.csv timings.txt` also writes the wall
+time of every step (s).
 
 Inputs per step, in the columns of `test_vectors.csv`: the measurement
-({sensors}), then the road preview: {preview} samples of every disturbance
-(the road at this and the next samples, sample-major).
+({sensors}), then {road}.
 
 The force computed at step k is applied from step k + {delay} (the computation
 delay): in the closed loop (`susopt control`, `trajectories.csv`) it is the held
-command `<name>.command.<input>` at t = (k + {delay}) * {dt:g} s.
+command `{commands}` at t = (k + {delay}) * {dt:g} s.
 """
+
+
+ROAD = {True: "the road preview: {n} samples of every disturbance (the road at this and the next samples, "
+              "sample-major)",
+        False: "no road (the controller holds or predicts it)"}
 
 
 def cli(config, out, args) -> int:
