@@ -105,7 +105,7 @@ class Bound:
         return (-self.upper if self.lower is None else self.lower, self.upper)
 
 
-def _terms(items, cls, key):
+def _terms(items, cls):
     """A list of ``cls`` from a dict (signal -> value) or a list of terms/dicts."""
     if items is None:
         return []
@@ -138,8 +138,8 @@ class MPC(Controller):
         if not 0 <= int(delay) < int(horizon):
             raise ParamError("delay", f"must be a whole number of samples in 0 .. horizon - 1 = "
                              f"{int(horizon) - 1}, got {delay!r}")
-        self.costs = _terms(DEFAULT_WEIGHTS if weights is None else weights, Cost, "weights")
-        self.bounds = _terms(constraints, Bound, "constraints")
+        self.costs = _terms(DEFAULT_WEIGHTS if weights is None else weights, Cost)
+        self.bounds = _terms(constraints, Bound)
         for sig, value in (("suspension_travel", travel_limit), ("tire_load_ratio", tire_load_limit)):
             if value is not None:
                 self.bounds.append(Bound(sig, float(value)))
@@ -176,13 +176,12 @@ class MPC(Controller):
 
     @weights.setter
     def weights(self, values: Mapping[str, float]):
-        self.costs = _terms(values, Cost, "weights")
+        self.costs = _terms(values, Cost)
 
     @property
     def limits(self) -> dict[str, float]:
-        """Symmetric bound magnitude per signal (for plots)."""
-        return {("suspension_travel" if b.signal == "suspension_travel" else b.signal): max(map(abs, b.interval))
-                for b in self.bounds}
+        """Largest bound magnitude per signal (for plots)."""
+        return {b.signal: max(map(abs, b.interval)) for b in self.bounds}
 
     @property
     def sensors(self) -> tuple[str, ...]:
