@@ -51,7 +51,7 @@ import numpy as np
 
 from . import nlp as _nlp
 from .schema import hint
-from .tuning import _Problem
+from .problem import Problem
 
 PREFIX = "controllers."
 """Prefix of a controller variable in ``[tune.variables]``."""
@@ -210,10 +210,10 @@ class ClosedLoopNLP(_nlp.TuningNLP):
 
 # -- the problem ------------------------------------------------------------------
 
-class Problem(_Problem):
+class Problem(Problem):
     """A tuning problem over one controller's parameters (see module doc).
 
-    Same interface as :class:`susopt.tuning._Problem`, which runs the
+    Same interface as :class:`susopt.problem.Problem`, which runs the
     search; here designs are run in closed loop, and the local method is
     IPOPT through :class:`ClosedLoopNLP` or the Nelder–Mead outer loop.
     ``controller`` is copied (and bound to the plant afresh): the caller's
@@ -290,7 +290,7 @@ class Problem(_Problem):
         return self._nlp
 
     def _window(self) -> int:
-        """As :meth:`_Problem._window`, from the plant's modes (the controller
+        """As :meth:`susopt.problem.Problem._window`, from the plant's modes (the controller
         moves them, so this only sets how samples are grouped into rows)."""
         fastest = np.abs(self.model.eigenvalues(self.loop.plant.params).imag).max()
         return int(np.clip(2 * np.pi / max(fastest, 1e-12) / self.sim.dt / 2.5, 1, 100))

@@ -280,7 +280,7 @@ class TuningNLP:
       |r_k| <= 1 on every sample after ``stop`` (bounds), and
       max_lobe s·r − 1 >= ``LOBE_MARGIN`` so the lobe keeps its exit (where
       it vanishes the metric jumps to an earlier lobe; the caller then solves
-      that lobe, see :meth:`susopt.tuning._Problem.solve`). An upper limit T
+      that lobe, see :meth:`susopt.problem.Problem.solve`). An upper limit T
       on settling time is |r_k| <= 1 for t_k > onset + T plus the
       interpolated r at onset + T inside the band.
 

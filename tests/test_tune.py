@@ -16,6 +16,8 @@ import pytest
 
 import susopt
 from susopt import metrics, tuning
+from susopt import problem as problem_mod
+from susopt.problem import Problem
 from susopt.compile import Evaluator, compiled
 from susopt.nlp import sensitivity_rollout
 
@@ -109,14 +111,14 @@ def test_nlp_objective_is_the_metric(sim, config):
     peak + settling time, exact on the grid) to round-off."""
     spec = tuning.parse(susopt.config.Table({"objective": {"peak_displacement": 1.0, "settling_time": 1.0},
                                              "variables": BOX}, "<test>", "tune"), config)
-    problem = tuning._Problem(sim, config.params, spec, config.band)
+    problem = Problem(sim, config.params, spec, config.band)
     base, _ = problem.evaluate(problem.params)
     problem.set_scales(base, [base])
     z0 = np.array([0.2, 0.4])
     m0, traj0 = problem.evaluate(problem.design(z0))
     problem.set_fine([traj0])
     scaled = {k: w * problem.scales[k] for k, w in problem.weights.items()}
-    res = problem.nlp.solve(z0, problem.params, scaled, {}, m0, tuning._lobe(traj0, config.band))
+    res = problem.nlp.solve(z0, problem.params, scaled, {}, m0, problem_mod._lobe(traj0, config.band))
     m, _ = problem.evaluate(problem.design(res["z"]))
     assert res["objective"] == pytest.approx(problem.score(m)[0], rel=1e-8)
 
@@ -286,4 +288,4 @@ def test_measure_matches_summary(sim, config):
     traj = sim.run({**config.params, "damping": 2500.0})
     full = traj.metrics(config.band)
     for metric in susopt.nlp.available(config.model):
-        assert tuning._measure(traj, metric, config.band) == full[metric]
+        assert problem_mod.measure(traj, metric, config.band) == full[metric]

@@ -1,0 +1,269 @@
+"""One tuning problem: the design box, scoring and ranking of designs, metric
+scales, plain evaluation and the IPOPT local solve (with the lobe-by-lobe
+settling-time rounds).
+
+:class:`Problem` is shared by :mod:`susopt.tuning` (model parameters) and
+:mod:`susopt.control_tuning` (controller parameters, a subclass); it imports
+neither. Designs are handled scaled to the unit box, ``z`` in [0, 1]^n.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import nlp as _nlp
+from .errors import ConfigError
+
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Nelder_Mead_Converged")
+FEASIBILITY = 1e-6
+"""Relative tolerance on an upper limit of the re-simulated design."""
+
+MAX_ROUNDS = 6
+"""Settling-time objective: at most this many lobe-by-lobe IPOPT runs per start."""
+
+
+def _band_ratio(trajectory, band: float) -> np.ndarray:
+    """r_k = (y_k − final)/(band · A) of the primary displacement: |r| > 1 is
+    outside the settling band."""
+    ctx = trajectory.context
+    return (trajectory.output(ctx.displacement[0]) - ctx.final[0]) / (band * ctx.amplitude[0])
+
+
+def _onset_index(simulation) -> int:
+    """Last grid index at or before the excitation onset."""
+    return int(np.searchsorted(simulation.t, simulation.excitation.onset, side="right") - 1)
+
+
+def _excess(trajectory, band: float, lobe) -> float:
+    """How far the lobe's extreme sample lies outside the band, in band units."""
+    r = _band_ratio(trajectory, band)[lobe["start"]:lobe["stop"] + 1]
+    return float(np.max(lobe["sign"] * r) - 1)
+
+
+def _lobe(trajectory, band: float, before: int | None = None):
+    """Window of the last band excursion of the primary displacement.
+
+    r_k = (y_k − final)/(band · A); the last sample K (``end``) with
+    |r_K| > 1 lies in a lobe of constant sign of r, samples ``start`` to
+    ``stop`` (the sign changes around it): its last crossing of the band edge
+    is the settling instant. Returns dict(sign, start, end, stop) or None when
+    the response never leaves the band, or is still outside it at the end.
+    ``before``: consider only the samples before this index (the lobe that
+    precedes a given one).
+    """
+    r = _band_ratio(trajectory, band)
+    n = r.size
+    r = r[:before]
+    outside = np.flatnonzero(np.abs(r) > 1)
+    if outside.size == 0 or outside[-1] == n - 1:
+        return None
+    end = int(outside[-1])
+    sign = float(np.sign(r[end]))
+    other = np.flatnonzero(np.sign(r) != sign)
+    ahead, behind = other[other < end], other[other > end]
+    return {"sign": sign, "start": int(ahead[-1] + 1) if ahead.size else 0, "end": end,
+            "stop": int(behind[0] - 1) if behind.size else min(r.size, n - 1) - 1}
+
+
+def measure(trajectory, metric: str, band: float) -> float:
+    """One metric of :func:`susopt.metrics.summary`, by the same plain functions."""
+    from . import metrics
+    model = trajectory.model
+    if metric == _nlp.SETTLING:
+        ctx = trajectory.context
+        ts = metrics.settling_time(trajectory.t, trajectory.output(ctx.displacement), ctx.final,
+                                   ctx.amplitude, ctx.onset, band)
+        return float(np.max(ts))
+    role = _nlp.PEAK.get(metric) or _nlp.RMS[metric]
+    y = trajectory.output(model.roles[role])
+    if metric in _nlp.WEIGHTED:
+        from .comfort import weighted_rms
+        return float(weighted_rms(y, trajectory.simulation.dt).max())
+    return float((metrics.peak(y) if metric in _nlp.PEAK else metrics.rms(y)).max())
+
+
+class Problem:
+    """One tuning problem: simulation, spec, scales, and the NLP built once."""
+
+    SOLVER = "ipopt"
+    FORMULATION = "single shooting, second-order sensitivity rollout"
+
+    def __init__(self, simulation, params, spec, band: float, file="<api>"):
+        self.sim, self.model, self.spec, self.band = simulation, simulation.model, spec, band
+        self.params = simulation.model.param_dict(params)
+        self.file = file
+        self.names = tuple(spec.variables)
+        self.lower = np.array([spec.variables[n][0] for n in self.names])
+        self.upper = np.array([spec.variables[n][1] for n in self.names])
+        self.metrics = tuple(dict.fromkeys([*spec.objective, *spec.constraints,
+                                            *([spec.pareto[0]] if spec.pareto else [])]))
+        self._nlp = None
+
+    def design(self, z) -> dict:
+        return {**self.params, **dict(zip(self.names, self.lower + (self.upper - self.lower) * np.asarray(z)))}
+
+    def evaluate(self, params, full: bool = False):
+        """Plain simulation of a full parameter dict and its metrics: all of
+        :meth:`Trajectory.metrics` when ``full``, else only the problem's
+        metrics, computed with the same plain functions (faster for search)."""
+        import warnings
+        trajectory = self.sim.run(params)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a candidate that never settles is ranked last
+            if full:
+                return trajectory.metrics(self.band), trajectory
+            return {m: measure(trajectory, m, self.band) for m in self.metrics}, trajectory
+
+    def score(self, metrics, weights=None, limits=None):
+        """(objective, violation): the weighted sum of metric/scale and the
+        largest relative excess over an upper limit (0 when feasible)."""
+        weights = self.weights if weights is None else weights
+        limits = self.spec.constraints if limits is None else limits
+        value = sum(w * metrics[m] for m, w in weights.items())
+        excess = max([metrics[m] / lim - 1 for m, lim in limits.items()], default=0.0)
+        value = value if np.isfinite(value) else np.inf
+        excess = max(excess, 0.0) if np.isfinite(excess) else np.inf
+        return value, excess
+
+    def better(self, new, old, weights, limits) -> bool:
+        """``new`` ranks better than ``old`` by more than round-off (1e-9 relative)."""
+        (infeasible_new, a), (infeasible_old, b) = self.rank(new, weights, limits), self.rank(old, weights, limits)
+        if infeasible_new != infeasible_old:
+            return infeasible_old
+        return a < b - 1e-9 * max(abs(b), 1e-300) if np.isfinite(b) else np.isfinite(a)
+
+    def rank(self, metrics, weights=None, limits=None):
+        value, excess = self.score(metrics, weights, limits)
+        return (excess > FEASIBILITY, excess if excess > FEASIBILITY else value)
+
+    def set_scales(self, baseline, candidates):
+        """Each metric's scale: its baseline value (the DESIGN.md weighting);
+        for a single objective term or a constraint-only metric whose baseline
+        is 0 or undefined, the median over the candidates (conditioning only)."""
+        self.scales = {}
+        for m in self.metrics:
+            value = baseline[m]
+            if not (np.isfinite(value) and value > 0):
+                if m in self.spec.objective and len(self.spec.objective) > 1:
+                    raise ConfigError(self.file, f"tune.objective.{m}", f"the baseline design's {m} is "
+                                      f"{value!r}: it cannot normalise a weighted term; use it alone or "
+                                      "change the baseline parameters")
+                pool = np.array([c[m] for c in candidates], float)
+                pool = pool[np.isfinite(pool) & (pool > 0)]
+                value = float(np.median(pool)) if pool.size else 1.0
+            self.scales[m] = float(value)
+        self.weights = {m: w / self.scales[m] for m, w in self.spec.objective.items()}
+
+    @property
+    def nlp(self) -> _nlp.TuningNLP:
+        if self._nlp is None:
+            self._nlp = _nlp.TuningNLP(self.sim, self.params, self.names, self.lower, self.upper, self.metrics,
+                                       self.scales, self.band, window=self._window(), fine=self.fine)
+        return self._nlp
+
+    def set_fine(self, trajectories, level: float = 0.5, widen: int = 10):
+        """Samples that get an epigraph (or band) row of their own: around the
+        local extrema of the start designs' responses that reach ``level`` times
+        their peak (peak metrics), or lie between ``level`` and 1/``level``
+        times the band after the onset (settling time: lobes near the band
+        edge), widened by ``widen`` samples. Elsewhere one row covers several
+        samples (exact too, see :func:`susopt.nlp._extrema`), which keeps
+        IPOPT's linear algebra small; where two adjacent samples tie at an
+        optimum (the discrete peak), each has its own row and the NLP stays
+        smooth."""
+        def extrema(a):  # local maxima of abs along the last axis
+            a = np.abs(a)
+            top = np.zeros(a.shape, bool)
+            top[:, 1:-1] = (a[:, 1:-1] >= a[:, :-2]) & (a[:, 1:-1] >= a[:, 2:])
+            return a, top
+
+        def widened(mask):
+            return np.convolve(mask, np.ones(2 * widen + 1), "same") > 0
+
+        self.fine = {}
+        for m in self.metrics:
+            if m in _nlp.PEAK:
+                for name in self.model.roles[_nlp.PEAK[m]]:
+                    y, top = extrema(np.array([t.output(name) for t in trajectories]))
+                    self.fine[name] = widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0))
+            elif m == _nlp.SETTLING:
+                r, top = extrema(np.array([_band_ratio(t, self.band) for t in trajectories]))
+                top[:, :_onset_index(self.sim) + 1] = False
+                self.fine[m] = widened((top & (r >= level) & (r <= 1 / level)).any(axis=0))
+
+    def _window(self) -> int:
+        """Samples per coarse epigraph row: 0.4 of the shortest oscillation
+        period of the model over the box corners, so that two local peaks of
+        the same sign hardly ever share a row (1 to 100 samples)."""
+        corners = np.array(np.meshgrid(*[[0.0, 1.0]] * len(self.names))).reshape(len(self.names), -1).T
+        fastest = max(np.abs(self.model.eigenvalues(self.design(c)).imag).max() for c in corners)
+        return int(np.clip(2 * np.pi / max(fastest, 1e-12) / self.sim.dt / 2.5, 1, 100))
+
+    def candidates(self) -> np.ndarray:
+        """Scaled candidate designs: a grid for up to three variables, else a
+        Latin hypercube (seeded, reproducible)."""
+        n, count = len(self.names), self.spec.samples
+        if n <= 3:
+            q = max(2, int(round(count ** (1 / n))))
+            axes = [np.linspace(0.0, 1.0, q)] * n
+            return np.array(np.meshgrid(*axes, indexing="ij")).reshape(n, -1).T
+        rng = np.random.default_rng(0)
+        cells = np.array([rng.permutation(count) for _ in range(n)]).T
+        return (cells + rng.random((count, n))) / count
+
+    def solve(self, z0, metrics0, trajectory0, weights, limits, known=()):
+        """IPOPT from z0; the best re-simulated point and the run statistics.
+
+        A settling-time objective is solved lobe by lobe (:func:`_lobe`): the
+        NLP moves the last band crossing along its lobe, keeping the lobe
+        outside the band by a margin (``nlp.LOBE_MARGIN``: where a lobe
+        vanishes the crossing time has an infinite slope); when the lobe ends
+        up at that margin, the earlier lobe is tried with the whole later
+        response held inside the band. A run is kept only if the plain metrics
+        of its re-simulation rank better; the rounds stop when the point joins
+        one of the ``known`` results of earlier starts.
+        """
+        best = (z0, metrics0, trajectory0)
+        stats = {"status": "not run", "iterations": 0, "runs": 0}
+
+        def attempt(settle):
+            z, m, _ = best
+            scaled = {k: w * self.scales[k] for k, w in weights.items()}  # NLP terms are metric/scale
+            res = self.nlp.solve(z, self.params, scaled, limits, m, settle)
+            stats["runs"] += 1
+            stats["iterations"] += res["iterations"]
+            stats["status"] = res["status"]
+            m_new, traj_new = self.evaluate(self.design(res["z"]))
+            if self.better(m_new, m, weights, limits):
+                return res["z"], m_new, traj_new
+            return None
+
+        if _nlp.SETTLING not in weights:
+            best = attempt(None) or best
+            return best, stats
+        flat = {"sign": 1.0, "start": 0, "stop": _onset_index(self.sim), "lobe": False}
+
+        def at_margin(lobe):
+            return lobe is not None and _excess(best[2], self.band, lobe) <= 2 * _nlp.LOBE_MARGIN
+
+        window = None  # the lobe of the last run that improved
+        for _ in range(MAX_ROUNDS):
+            lobe = _lobe(best[2], self.band)
+            if lobe is None:
+                if best[1][_nlp.SETTLING] == 0:  # never leaves the band: keep it so
+                    best = attempt(flat) or best
+                break  # (or never settles within the horizon: no crossing to move)
+            improved = None
+            if not (window and window["start"] <= lobe["end"] <= window["stop"]):
+                improved = attempt(lobe)  # (else the crossing stayed on the lobe just optimised)
+                if improved:
+                    best, window = improved, lobe
+                lobe = _lobe(best[2], self.band)
+            if at_margin(lobe):  # try the earlier lobe, this one held inside the band
+                earlier = _lobe(best[2], self.band, before=lobe["start"]) or flat
+                jumped = attempt(earlier)
+                if jumped:
+                    best, window, improved = jumped, earlier, jumped
+            if improved is None or any(np.abs(best[0] - k).max() < 1e-4 for k in known):
+                break
+        return best, stats
