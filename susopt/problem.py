@@ -200,16 +200,15 @@ class Problem:
         return int(np.clip(2 * np.pi / max(fastest, 1e-12) / self.sim.dt / 2.5, 1, 100))
 
     def candidates(self) -> np.ndarray:
-        """Scaled candidate designs: a grid for up to three variables, else a
-        Latin hypercube (seeded, reproducible)."""
+        """Scaled candidate designs: a grid for up to three variables, else
+        ``samples`` points of a seeded Latin hypercube (scipy.stats.qmc)."""
         n, count = len(self.names), self.spec.samples
         if n <= 3:
             q = max(2, int(round(count ** (1 / n))))
             axes = [np.linspace(0.0, 1.0, q)] * n
             return np.array(np.meshgrid(*axes, indexing="ij")).reshape(n, -1).T
-        rng = np.random.default_rng(0)
-        cells = np.array([rng.permutation(count) for _ in range(n)]).T
-        return (cells + rng.random((count, n))) / count
+        from scipy.stats import qmc
+        return qmc.LatinHypercube(d=n, seed=0).random(count)
 
     def solve(self, z0, metrics0, trajectory0, weights, limits, known=()):
         """IPOPT from z0; the best re-simulated point and the run statistics.

@@ -33,9 +33,10 @@ import numpy as np
 from . import metrics as _metrics
 from . import nlp as _nlp
 from .schema import hint
-from .errors import ConfigError, SolverError
+from .errors import SolverError
 
 from .problem import CONVERGED, FEASIBILITY, Problem
+from .results import Result
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,7 @@ def parse(table, config) -> Spec:
     if not variables and not extra:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
     _check_disturbance(sub, config, variables)
+    _check_box(sub, config, variables)
     variables.update(extra)
 
     sub = table.table("constraints")
@@ -142,11 +144,75 @@ def parse(table, config) -> Spec:
                        f"must be between 1 and 50, got {v!r}")
     samples = table.get("samples", 49, "int", check=lambda v: None if starts <= v <= 100000 else
                         f"must be between starts ({starts}) and 100000, got {v!r}")
+    steps = samples * round(config.t_end / config.dt)
+    if steps > SEARCH_STEPS:
+        raise table.error("samples", f"{samples} candidate designs x {round(config.t_end / config.dt)} time "
+                          f"steps = {steps:.3g} integration steps, beyond the search budget of "
+                          f"{SEARCH_STEPS:.3g}; use samples <= {max(starts, SEARCH_STEPS // round(config.t_end / config.dt))}")
     evaluations = table.get("max_evaluations", 60, "int", check=lambda v: None if 2 <= v <= 100000 else
                             f"must be between 2 and 100000, got {v!r}") if controller else 60
     table.finish()
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
                 evaluations)
+
+
+SEARCH_STEPS = 200_000_000
+"""Budget of the coarse search: candidate designs x time steps (about 3 minutes
+of plain simulation of a quarter car at 1 µs per step)."""
+
+BOX_INTERIOR = 8
+"""Interior points (seeded Latin hypercube) checked besides the box corners."""
+
+
+def box_points(n: int) -> np.ndarray:
+    """Scaled points of the design box [0, 1]^n whose stability is checked:
+    every corner (beyond eight variables, 256 corners picked by a seeded Latin
+    hypercube) and :data:`BOX_INTERIOR` interior points. The fastest modes of
+    a box of masses, stiffnesses and dampings lie at its corners."""
+    from scipy.stats import qmc
+    corners = np.array(np.meshgrid(*[[0.0, 1.0]] * n, indexing="ij")).reshape(n, -1).T
+    if len(corners) > 256:
+        corners = np.round(qmc.LatinHypercube(d=n, seed=1).random(256))
+    return np.vstack([corners, qmc.LatinHypercube(d=n, seed=0).random(BOX_INTERIOR)])
+
+
+def _check_box(sub, config, variables):
+    """The integrator must be stable over the whole box, not only at the
+    nominal point: a corner beyond the step's stability limit (e.g. a 1e9 N/m
+    tyre at dt = 1 ms) would make the search and IPOPT chase NaN. Checked at
+    the box corners and interior points before anything is computed; the
+    message names the variable whose bound alone breaks the limit (else the
+    corner) and the limit."""
+    from .integrate import stability_limit
+    if not variables:
+        return
+    model, names = config.model, list(variables)
+    lower, upper = (np.array([variables[n][k] for n in names]) for k in (0, 1))
+    label = {"rk4": "RK4", "euler": "explicit Euler"}[config.method]
+
+    def limit(values):
+        return stability_limit(model.eigenvalues(model.param_dict({**config.params, **values})), config.method)
+
+    worst = None
+    for z in box_points(len(names)):
+        values = dict(zip(names, lower + (upper - lower) * z))
+        h = limit(values)
+        if config.dt > h and (worst is None or h < worst[0]):
+            worst = (h, values)
+    if worst is None:
+        return
+    nominal = {n: float(np.clip(config.params[n], *variables[n])) for n in names}
+    for name in names:
+        for value in variables[name]:
+            h = limit({**nominal, name: value})
+            if config.dt > h:
+                unit = model.param(name).unit
+                raise sub.error(name, f"at {name} = {value:g} {unit} {label} is unstable at dt = {config.dt:g} s "
+                                f"(stability limit {h:.4g} s); narrow the bound or use simulation.dt < {h:.4g} s")
+    h, values = worst
+    at = ", ".join(f"{k} = {v:g} {model.param(k).unit}" for k, v in values.items())
+    raise sub.error(names[0], f"at {at} {label} is unstable at dt = {config.dt:g} s (stability limit "
+                    f"{h:.4g} s); narrow the box or use simulation.dt < {h:.4g} s")
 
 
 def _check_disturbance(sub, config, variables):
@@ -163,12 +229,13 @@ def _check_disturbance(sub, config, variables):
                 raise sub.error(name, "changes the road input (wheelbase delay); it cannot be a design variable")
 
 
-# -- the search -----------------------------------------------------------------
+# -- the result -----------------------------------------------------------------
 
 @dataclass
-class TuneResult:
-    """Everything ``result.json`` reports (:meth:`as_dict`), plus the baseline
-    and tuned trajectories, the per-start records and the Pareto front."""
+class TuneResult(Result):
+    """What :func:`tune` returns: the numbers of ``result.json`` as attributes
+    (:meth:`as_dict`), the baseline and tuned trajectories, the per-start
+    records and the Pareto front. Nothing is written until :meth:`save`."""
 
     status: str
     variables: dict
@@ -179,7 +246,9 @@ class TuneResult:
     constraints: dict
     starts: list
     pareto: list | None
+    units: dict = field(default_factory=dict)
     trajectories: dict = field(repr=False, default_factory=dict)
+    figure_options: dict = field(repr=False, default_factory=dict)
 
     @property
     def feasible(self) -> bool:
@@ -190,44 +259,89 @@ class TuneResult:
                                              "solver", "constraints", "starts")}
         if self.pareto is not None:
             out["pareto"] = self.pareto
+        out["units"] = self.units
         return out
+
+    def to_frame(self):
+        """Baseline and tuned trajectories side by side (``trajectory.csv``):
+        column ``t``, then ``baseline_<column>`` and ``tuned_<column>``."""
+        import pandas as pd
+        base, tuned = (self.trajectories[k].frame() for k in ("baseline", "tuned"))
+        return pd.concat([base[["t"]], base.drop(columns="t").add_prefix("baseline_"),
+                          tuned.drop(columns="t").add_prefix("tuned_")], axis=1)
+
+    def pareto_frame(self):
+        """The Pareto front (``pareto.csv``), or None without a front."""
+        import pandas as pd
+        return None if self.pareto is None else pd.DataFrame(self.pareto)
+
+    def plot(self) -> dict:
+        """Figures (not saved): ``comparison`` and, with a front, ``pareto``."""
+        figures = {"comparison": comparison_figure(self)}
+        if self.pareto:
+            figures["pareto"] = pareto_figure(self)
+        return figures
+
+    command = "tune"
+
+    def _write(self, folder) -> None:
+        """result.json, trajectory.csv, comparison.png (and pareto.csv, pareto.png)."""
+        folder.json("result.json", self.as_dict())
+        folder.csv("trajectory.csv", self.to_frame())
+        for name, fig in self.plot().items():
+            folder.figure(f"{name}.png", fig)
+        if self.pareto:
+            folder.csv("pareto.csv", self.pareto_frame())
+
+
+# -- the search -----------------------------------------------------------------
+
+def _as_config(config, simulation, params, band, controllers):
+    """The :class:`susopt.config.Config` to tune: ``config`` itself, loaded
+    from a path, or the real config object of ``simulation`` and ``params``."""
+    import dataclasses
+
+    from .config import Config, load
+    if config is not None:
+        config = config if isinstance(config, Config) else load(config)
+        if controllers is not None:  # a copy: the caller's config keeps its controllers
+            config = dataclasses.replace(config, sections={**config.sections, "controllers": list(controllers)})
+        return config
+    if simulation is None:
+        raise TypeError("tune() needs a config, or a simulation with spec")
+    model = simulation.model
+    return Config(Path("<api>"), "api", model, model.param_dict(params), simulation.excitation,
+                  float(simulation.t[-1]), simulation.dt, simulation.method,
+                  0.02 if band is None else band, sections={"controllers": list(controllers or [])})
 
 
 def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None = None,
          band: float | None = None, progress=None, controllers=None) -> TuneResult:
-    """Tune the design variables of ``config`` (a :class:`susopt.config.Config`
-    with a ``[tune]`` table), or of ``simulation`` with ``params`` and ``spec``
-    (a :class:`Spec` or a dict shaped like the ``[tune]`` table).
-    Controller variables (``controllers.<name>.<param>``, see
+    """Tune the design variables of ``config`` (a :class:`susopt.config.Config`,
+    or a path to its TOML file) by its ``[tune]`` table; or of ``simulation``
+    with ``params`` (model parameter values) and ``spec`` (a :class:`Spec` or
+    a dict shaped like the ``[tune]`` table, which also overrides the
+    config's). Controller variables (``controllers.<name>.<param>``, see
     :mod:`susopt.control_tuning`) refer to the config's ``[controllers]``, or
     to ``controllers`` (a list of :class:`susopt.controllers.Controller`).
 
     ``progress``: a callable receiving one line per start (the CLI prints
     them on stderr). Returns a :class:`TuneResult`; the reported metrics come
-    from re-simulations with the plain metric functions only.
+    from re-simulations with the plain metric functions only. Writes nothing.
     """
     from .schema import Table
     t_start = time.perf_counter()
-    if config is not None:
-        simulation = simulation or config.simulation()
-        params = config.params if params is None else params
-        band = config.band if band is None else band
-        spec = spec if spec is not None else section(config)
-        file = config.path
-    else:
-        file = "<api>"
-        band = 0.02 if band is None else band
+    config = _as_config(config, simulation, params, band, controllers)
+    simulation = simulation or config.simulation()
+    params = config.params if params is None else params
+    band = config.band if band is None else band
+    file = config.path
+    spec = spec if spec is not None else section(config)
     if isinstance(spec, dict):
-        shim = type("Shim", (), {"model": simulation.model, "params": simulation.model.param_dict(params),
-                                 "excitation": simulation.excitation, "dt": simulation.dt,
-                                 "t_end": simulation.t[-1], "path": getattr(config, "path", file),
-                                 "sections": {"controllers": controllers if controllers is not None else
-                                              (_controllers_of(config) if config is not None else [])}})()
-        spec = parse(Table(spec, file, "tune"), shim)
+        spec = parse(Table(spec, file, "tune"), config)
     if spec.controller:
         from . import control_tuning
-        pool = controllers if controllers is not None else control_tuning.controllers_of(config)
-        ctrl = next(c for c in pool if c.name == spec.controller)
+        ctrl = next(c for c in control_tuning.controllers_of(config) if c.name == spec.controller)
         problem = control_tuning.Problem(simulation, params, spec, band, file, ctrl)
     else:
         problem = Problem(simulation, params, spec, band, file)
@@ -235,9 +349,9 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
 
     base_metrics, base_traj = problem.evaluate(problem.params, full=True)
     Z = problem.candidates()
-    evaluated = [problem.evaluate(problem.design(z)) for z in Z]
-    problem.set_scales(base_metrics, [m for m, _ in evaluated])
-    order = sorted(range(len(Z)), key=lambda i: problem.rank(evaluated[i][0]))
+    evaluated = [problem.evaluate(problem.design(z))[0] for z in Z]  # metrics only: bounded memory
+    problem.set_scales(base_metrics, evaluated)
+    order = sorted(range(len(Z)), key=lambda i: problem.rank(evaluated[i]))
     chosen = []
     spacing = 0.5 / max(1, round(len(Z) ** (1 / len(problem.names))) - 1)
     for i in order:
@@ -245,14 +359,15 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
             chosen.append(i)
         if len(chosen) == spec.starts:
             break
-    problem.set_fine([evaluated[i][1] for i in chosen])
+    runs = {i: problem.evaluate(problem.design(Z[i])) for i in chosen}
+    problem.set_fine([runs[i][1] for i in chosen])
     t_search = time.perf_counter() - t_start
     say(f"searched {len(Z)} candidate designs in {t_search:.2f} s; {problem.SOLVER} from the best {len(chosen)}")
 
     records, results = [], []
     for n, i in enumerate(chosen, 1):
         t0 = time.perf_counter()
-        (z, m, traj), stats = problem.solve(Z[i], *evaluated[i], problem.weights, spec.constraints,
+        (z, m, traj), stats = problem.solve(Z[i], *runs[i], problem.weights, spec.constraints,
                                             known=[r[0] for r in results])
         value, excess = problem.score(m)
         converged = stats["status"] in CONVERGED
@@ -277,10 +392,9 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     constraints = {m: {"limit": lim, "value": tuned[m], "satisfied": bool(tuned[m] <= lim * (1 + FEASIBILITY))}
                    for m, lim in spec.constraints.items()}
     status = "optimal" if feasible and records[best]["converged"] else ("feasible" if feasible else "infeasible")
+    variables = {k: problem.design(z)[k] for k in problem.names}
     return TuneResult(
-        status=status,
-        variables={k: problem.design(z)[k] for k in problem.names},
-        baseline=base_metrics, tuned=tuned,
+        status=status, variables=variables, baseline=base_metrics, tuned=tuned,
         objective={"baseline": problem.score(base_metrics)[0], "tuned": value,
                    "terms": {m: {"weight": w, "scale": problem.scales[m]} for m, w in spec.objective.items()}},
         solver={"name": problem.SOLVER, "formulation": problem.FORMULATION,
@@ -290,12 +404,9 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                 "search_time": t_search, "wall_time": time.perf_counter() - t_start,
                 **(_controller_summary(problem, records) if spec.controller else {})},
         constraints=constraints, starts=records, pareto=pareto,
-        trajectories={"baseline": base_traj, "tuned": tuned_traj})
-
-
-def _controllers_of(config):
-    from .control_tuning import controllers_of
-    return controllers_of(config)
+        units=_units(config, spec, variables, tuned),
+        trajectories={"baseline": base_traj, "tuned": tuned_traj},
+        figure_options=_figure_options(config, spec))
 
 
 def _controller_summary(problem, records) -> dict:
@@ -316,6 +427,28 @@ def _unit(config, name: str) -> str:
     return config.model.param(name).unit
 
 
+def _units(config, spec, variables, metrics) -> dict:
+    """The ``units`` map of result.json: design variables, metrics, the
+    objective (the metric's unit for a single term, else unit-free) and times."""
+    units = {k: _unit(config, k) for k in variables}
+    units.update({m: _metrics.unit(m) for m in metrics})
+    units["objective"] = _metrics.unit(next(iter(spec.objective))) if len(spec.objective) == 1 else "–"
+    units.update(wall_time="s", search_time="s", limit="unit of its metric", value="unit of its metric")
+    return units
+
+
+def _figure_options(config, spec) -> dict:
+    """What the figures need besides the numbers: the objective terms, the
+    limits, the front's metric and, in closed loop, the actuator's force limit."""
+    options = {"objective": dict(spec.objective), "limits": dict(spec.constraints),
+               "pareto": spec.pareto[0] if spec.pareto else None, "force_limit": None}
+    if spec.controller:
+        from .control_tuning import controllers_of
+        ctrl = next(c for c in controllers_of(config) if c.name == spec.controller)
+        options["force_limit"] = getattr(ctrl.actuator, "limit", np.inf)
+    return options
+
+
 def _pareto(problem: Problem, z_opt, tuned, candidates, evaluated, say) -> list:
     """ε-constraint front: minimise the objective subject to the constraints
     and ``metric <= ε``, for ε evenly spaced from the tuned design's value
@@ -328,10 +461,11 @@ def _pareto(problem: Problem, z_opt, tuned, candidates, evaluated, say) -> list:
     limits = problem.spec.constraints
     alone = {metric: 1.0 / problem.scales[metric]}
     m, traj = problem.evaluate(problem.design(z_opt))
-    order = sorted(range(len(candidates)), key=lambda i: problem.rank(evaluated[i][0], alone, limits))
+    order = sorted(range(len(candidates)), key=lambda i: problem.rank(evaluated[i], alone, limits))
     runs = [problem.solve(z_opt, m, traj, alone, limits)[0]]
     for i in order[:problem.spec.starts]:
-        runs.append(problem.solve(candidates[i], *evaluated[i], alone, limits, known=[r[0] for r in runs])[0])
+        runs.append(problem.solve(candidates[i], *problem.evaluate(problem.design(candidates[i])), alone, limits,
+                                  known=[r[0] for r in runs])[0])
     z_lo, m_lo, _ = min(runs, key=lambda r: problem.rank(r[1], alone, limits))
     front, z, status = [], z_opt, "tuned design"
     targets = np.linspace(tuned[metric], m_lo[metric], points)
@@ -352,64 +486,92 @@ def _pareto(problem: Problem, z_opt, tuned, candidates, evaluated, say) -> list:
     return front
 
 
-# -- command line ------------------------------------------------------------------
+# -- figures -----------------------------------------------------------------------
 
-def cli(config, out, args) -> int:
-    """``susopt tune CONFIG``: result.json, trajectory.csv, comparison.png
-    (and pareto.csv/.png); exit 3 when no start satisfies the constraints."""
-    import pandas as pd
+def _title(result) -> str:
+    """Tuned variables, the objective baseline -> tuned and each limited metric."""
+    def number(key, value):
+        unit = result.units.get(key, "")
+        return f"{value:.4g} {unit}".rstrip() if unit not in ("–", "") else f"{value:.4g}"
 
-    from . import io, plots
-    result = tune(config, progress=lambda line: print(f"susopt tune: {line}", file=sys.stderr))
-    out = Path(out)
-    io.write_json(result.as_dict(), out / "result.json")
-    base, tuned = (result.trajectories[k].frame() for k in ("baseline", "tuned"))
-    frame = pd.concat([base[["t"]], base.drop(columns="t").add_prefix("baseline_"),
-                       tuned.drop(columns="t").add_prefix("tuned_")], axis=1)
-    io.write_csv(frame, out / "trajectory.csv")
-    title = ", ".join(f"{k} = {v:.5g} {_unit(config, k)}".rstrip() for k, v in result.variables.items())
-    spec = section(config)
-    if spec.controller:  # closed loop: with the actuator force
-        from .control_tuning import comparison_figure, controllers_of
-        ctrl = next(c for c in controllers_of(config) if c.name == spec.controller)
-        figure = comparison_figure(result.trajectories, f"tuned: {title}", getattr(ctrl.actuator, "limit", np.inf))
+    design = ", ".join(f"{k} = {number(k, v)}" for k, v in result.variables.items())
+    parts = [f"objective {result.objective['baseline']:.4g} → {result.objective['tuned']:.4g}"]
+    for m in result.figure_options["objective"]:
+        parts.append(f"{m.replace('_', ' ')} {number(m, result.baseline[m])} → {number(m, result.tuned[m])}")
+    for m, c in result.constraints.items():
+        parts.append(f"{m.replace('_', ' ')} {number(m, c['value'])} (limit {number(m, c['limit'])})")
+    return f"{result.status}: {design}\n" + "; ".join(parts)
+
+
+def comparison_figure(result):
+    """Baseline against tuned response (closed loop: with the actuator force),
+    the upper limits of peak metrics drawn as dashed lines in their panel."""
+    from . import plots
+    options = result.figure_options
+    if options["force_limit"] is not None:
+        from .control_tuning import comparison_figure as closed_loop
+        fig = closed_loop(result.trajectories, "", options["force_limit"])
     else:
-        figure = plots.response(result.trajectories, title=f"tuned: {title}")
-    io.save_figure(figure, out / "comparison.png")
-    if result.pareto:
-        metric = spec.pareto[0]
-        io.write_csv(pd.DataFrame(result.pareto), out / "pareto.csv")
-        io.save_figure(_pareto_figure(result.pareto, metric, spec.objective),
-                       out / "pareto.png")
-    if not result.feasible:
-        broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
-                  for m, c in result.constraints.items() if not c["satisfied"]]
-        raise SolverError("no start satisfies the constraints; best design found: "
-                          + ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
-                          + "; violated: " + "; ".join(broken) + f"; written to {out}", "infeasible")
-    print(f"susopt tune: {result.status}: " + ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
-          + f"; objective {result.objective['baseline']:.6g} -> {result.objective['tuned']:.6g}; "
-          f"wrote {out}", file=sys.stderr)
-    return 0
+        fig = plots.response(result.trajectories)
+    for m, limit in options["limits"].items():
+        role = _nlp.PEAK.get(m)
+        unit, scale = plots.UNITS.get(role, (None, 1.0))
+        for ax in fig.axes:
+            if role in plots.TITLES and ax.get_ylabel().startswith(plots.TITLES[role] + " ["):
+                for sign in (1, -1):
+                    ax.axhline(sign * scale * limit, color="tab:red", ls=":", lw=1.2,
+                               label=f"limit: {m.replace('_', ' ')}" if sign > 0 else None)
+                ax.legend(fontsize=7, loc="upper right", ncol=2 if len(ax.lines) > 4 else 1)
+    fig.axes[0].set_title(_title(result), fontsize=9)
+    fig.tight_layout()
+    return fig
 
 
-def _pareto_figure(front, metric, objective):
+def pareto_figure(result):
     """The front: the objective (a single metric in its units, else the
-    weighted sum) against the ε-constrained metric."""
+    weighted sum) against the ε-constrained metric, with the baseline and
+    tuned designs marked and the metric's limit, if any, dashed."""
     import matplotlib.pyplot as plt
 
     from .plots import pretty
+    front, options = result.pareto, result.figure_options
+    metric, objective = options["pareto"], options["objective"]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     x = [p[metric] for p in front]
     if len(objective) == 1:
         (name,) = objective
         y, label = [p[name] for p in front], f"{pretty(name)} [{_metrics.unit(name)}]"
+        base, tuned = result.baseline[name], result.tuned[name]
     else:
         y, label = [p["objective"] for p in front], "objective: weighted sum of metric / baseline [–]"
-    ax.plot(x, y, "o-", lw=1.4)
+        base, tuned = result.objective["baseline"], result.objective["tuned"]
+    ax.plot(x, y, "o-", lw=1.4, label="front (ε-constraint)")
+    ax.plot(result.baseline[metric], base, "s", color="0.3", ms=8, label="baseline")
+    ax.plot(result.tuned[metric], tuned, "*", color="tab:red", ms=13, label="tuned")
+    if metric in options["limits"]:
+        ax.axvline(options["limits"][metric], color="tab:red", ls=":", lw=1.2, label=f"limit: {pretty(metric)}")
     ax.set_xlabel(f"{pretty(metric)} [{_metrics.unit(metric)}]")
     ax.set_ylabel(label)
-    ax.set_title("Pareto front (ε-constraint)")
+    ax.set_title(f"Pareto front: {label.split(' [')[0]} against {pretty(metric)}", fontsize=10)
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+# -- command line ------------------------------------------------------------------
+
+def cli(config, out, args) -> int:
+    """``susopt tune CONFIG``: load -> :func:`tune` -> :meth:`TuneResult.save`;
+    exit 3 (after saving) when no start satisfies the constraints."""
+    result = tune(config, progress=lambda line: print(f"susopt tune: {line}", file=sys.stderr))
+    result.save(out)
+    summary = ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
+    if not result.feasible:
+        broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
+                  for m, c in result.constraints.items() if not c["satisfied"]]
+        raise SolverError(f"no start satisfies the constraints; best design found: {summary}; violated: "
+                          + "; ".join(broken) + f"; written to {out}", "infeasible")
+    print(f"susopt tune: {result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "
+          f"{result.objective['tuned']:.6g}; wrote {out}", file=sys.stderr)
+    return 0
