@@ -262,10 +262,11 @@ class TuningNLP:
       for every grid sample k and every output of the metric's role, so
       min γ_j is the peak exactly (kinks where two local peaks are equal
       included; |y| is not smooth at y = 0 only, where no row binds); a
-      limit is an upper bound on γ_j. Samples in ``fine`` (a mask per output
-      name) get a row each; elsewhere one row holds the max of ``window``
-      consecutive samples, the extreme sample picked at the current iterate
-      (:func:`_extrema`): still every sample, and the rows stay few;
+      limit is an upper bound on γ_j. Every sample has its own row (sparse:
+      n_z + 1 entries), so the NLP is smooth; a solve switches the rows of
+      samples far from the response's peaks off by an infinite bound (the
+      ``active`` set, grown by the caller until the re-simulated peaks lie
+      in it: then the solution is that of the full problem);
     - RMS metrics: sqrt(mean_k y_k²)/s_j, a smooth row (limit: its upper
       bound); for the Wk-weighted ones y is the weighted output, filtered in
       :class:`_CachedRollout`;
@@ -340,11 +341,9 @@ class TuningNLP:
         self.window, self._rows = L, {}
         for j, m in enumerate(self.peaks):
             gam = ve[nz + j]
-            for r in rows[m]:
-                mask = fine.get(model.output_names[r], np.zeros(M, bool))
-                top, last = _extrema(ca.fabs(Yd[pos[r], :].T), ca.fabs(Ye[pos[r], :].T), _groups(mask, L))
-                g.append(top / scale[m] - gam)
-                self._rows.setdefault(m, []).append(last.size)
+            for r in rows[m]:  # one row per sample: smooth, exact; solve() switches rows off by bounds
+                g.append(ca.fabs(Ye[pos[r], :].T) / scale[m] - gam)
+                self._rows.setdefault(m, []).append(model.output_names[r])
             f += weight[self.metrics.index(m)] * gam
         for m in self.rms:
             y = Ye[[(wpos if m in WEIGHTED else pos)[r] for r in rows[m]], :]
@@ -407,10 +406,13 @@ class TuningNLP:
         # bound_relax_factor 0: limits hold exactly in the re-simulation, not to 1e-8
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
                 "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 5, "ipopt.bound_relax_factor": 0.0,
-                "ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 100, "calc_lam_p": False,
+                "ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 200, "calc_lam_p": False,
                 "no_nlp_grad": True, "error_on_fail": False, **custom}
         opts.update(ipopt or {})
         self.solver = ca.nlpsol("tune", "ipopt", {"x": v, "p": P, "f": fx, "g": gx}, opts)
+        # without settling time: start close to the start point (a start on a bound stays in its basin)
+        self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
+                               {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
 
     def _parameter_names(self) -> tuple[str, ...]:
         """Names of the parameter vector the sensitivity rollout takes; its
@@ -445,7 +447,7 @@ class TuningNLP:
         return r_e, r_d
 
     # -- one solve ----------------------------------------------------------------
-    def solve(self, z0, base_params, weights, limits, start_metrics, settle=None) -> dict:
+    def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None) -> dict:
         """One IPOPT run from the scaled point ``z0``.
 
         ``base_params``: the full parameter dict (non-design values used);
@@ -454,7 +456,10 @@ class TuningNLP:
         ``start_metrics``: plain metrics at z0, to initialise γ; ``settle``:
         dict(sign, start, stop) — the lobe (sample indices) whose last band
         crossing is the settling-time objective; the band is imposed on every
-        sample after ``stop`` — or None.
+        sample after ``stop`` — or None; ``active``: output name -> mask of
+        the samples whose peak rows are on (the others get an infinite upper
+        bound; absent names: every sample), see
+        :meth:`susopt.problem.Problem.solve`.
         Returns z, status, iterations, success.
         """
         M, nz = self.n_samples, self.n_z
@@ -467,9 +472,10 @@ class TuningNLP:
             start = start_metrics[m] / self.scales[m]
             cap = limits[m] / self.scales[m] if m in limits else (np.inf if weights.get(m) else 10 * start)
             lbx.append(0.0), ubx.append(cap), x0.append(min(1.001 * start, cap))
-            for n in self._rows[m]:
-                lbg += [-np.inf] * n
-                ubg += [0.0] * n
+            for name in self._rows[m]:
+                on = np.ones(M, bool) if active is None or name not in active else active[name]
+                lbg += [-np.inf] * M
+                ubg += list(np.where(on, 0.0, np.inf))
         for m in self.rms:
             lbg.append(-np.inf), ubg.append(limits[m] / self.scales[m] if m in limits else np.inf)
         extra = [0.0] * 6
@@ -493,8 +499,9 @@ class TuningNLP:
                                   -1.0 if SETTLING in limits else -np.inf]
             ubg += list(band) + [np.inf, 1.0 if SETTLING in limits else np.inf]
         P = np.concatenate([p_base, w, [self.scales[m] for m in self.metrics], extra])
-        res = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P)
-        stats = self.solver.stats()
+        solver = self.solver if self.settling else self._near
+        res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P)
+        stats = solver.stats()
         z = np.clip(np.array(res["x"]).ravel()[:nz], 0.0, 1.0)
         return {"z": z, "status": stats["return_status"], "iterations": int(stats["iter_count"]),
                 "success": bool(stats["success"]), "objective": float(res["f"])}

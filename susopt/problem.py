@@ -21,6 +21,27 @@ FEASIBILITY = 1e-6
 MAX_ROUNDS = 6
 """Settling-time objective: at most this many lobe-by-lobe IPOPT runs per start."""
 
+ACTIVE_ROUNDS = 5
+"""Peak metrics: at most this many IPOPT runs growing the active set of epigraph rows."""
+ACTIVE_LEVEL = 0.5
+"""Peak metrics: local maxima of abs(y) above this fraction of the peak start in the active set."""
+
+
+def _extrema(a):
+    """abs(a) and the mask of its local maxima along the last axis (2-D ``a``)."""
+    a = np.abs(a)
+    top = np.zeros(a.shape, bool)
+    top[:, 1:-1] = (a[:, 1:-1] >= a[:, :-2]) & (a[:, 1:-1] >= a[:, 2:])
+    return a, top
+
+
+def _widened(mask, widen: int):
+    return np.convolve(mask, np.ones(2 * widen + 1), "same") > 0
+
+
+def _union(a: dict, b: dict) -> dict:
+    return {k: a.get(k, False) | b.get(k, False) for k in {*a, *b}}
+
 
 def _band_ratio(trajectory, band: float) -> np.ndarray:
     """r_k = (y_k − final)/(band · A) of the primary displacement: |r| > 1 is
@@ -162,34 +183,31 @@ class Problem:
         return self._nlp
 
     def set_fine(self, trajectories, level: float = 0.5, widen: int = 10):
-        """Samples that get an epigraph (or band) row of their own: around the
-        local extrema of the start designs' responses that reach ``level`` times
-        their peak (peak metrics), or lie between ``level`` and 1/``level``
-        times the band after the onset (settling time: lobes near the band
-        edge), widened by ``widen`` samples. Elsewhere one row covers several
-        samples (exact too, see :func:`susopt.nlp._extrema`), which keeps
-        IPOPT's linear algebra small; where two adjacent samples tie at an
-        optimum (the discrete peak), each has its own row and the NLP stays
-        smooth."""
-        def extrema(a):  # local maxima of abs along the last axis
-            a = np.abs(a)
-            top = np.zeros(a.shape, bool)
-            top[:, 1:-1] = (a[:, 1:-1] >= a[:, :-2]) & (a[:, 1:-1] >= a[:, 2:])
-            return a, top
+        """Samples that matter first, from the start designs' responses: for
+        peak metrics, the initial active set of the epigraph rows
+        (:meth:`peak_samples`); for settling time, the samples that get a band
+        row of their own: those between ``level`` and 1/``level`` times the
+        band after the onset (lobes near the band edge), widened by ``widen``
+        samples; elsewhere one band row covers several samples (exact too,
+        see :func:`susopt.nlp._extrema`), which keeps IPOPT's linear algebra
+        small."""
+        self.fine = self.peak_samples(trajectories, level, widen)
+        if _nlp.SETTLING in self.metrics:
+            r, top = _extrema(np.array([_band_ratio(t, self.band) for t in trajectories]))
+            top[:, :_onset_index(self.sim) + 1] = False
+            self.fine[_nlp.SETTLING] = _widened((top & (r >= level) & (r <= 1 / level)).any(axis=0), widen)
 
-        def widened(mask):
-            return np.convolve(mask, np.ones(2 * widen + 1), "same") > 0
-
-        self.fine = {}
+    def peak_samples(self, trajectories, level: float = 0.5, widen: int = 10) -> dict:
+        """Output name -> mask of the samples near the local maxima of abs(y)
+        that reach ``level`` times the peak, in any of ``trajectories``,
+        widened by ``widen`` samples: where the peak rows of the NLP are on."""
+        masks = {}
         for m in self.metrics:
             if m in _nlp.PEAK:
                 for name in self.model.roles[_nlp.PEAK[m]]:
-                    y, top = extrema(np.array([t.output(name) for t in trajectories]))
-                    self.fine[name] = widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0))
-            elif m == _nlp.SETTLING:
-                r, top = extrema(np.array([_band_ratio(t, self.band) for t in trajectories]))
-                top[:, :_onset_index(self.sim) + 1] = False
-                self.fine[m] = widened((top & (r >= level) & (r <= 1 / level)).any(axis=0))
+                    y, top = _extrema(np.array([t.output(name) for t in trajectories]))
+                    masks[name] = _widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0), widen)
+        return masks
 
     def _window(self) -> int:
         """Samples per coarse epigraph row: 0.4 of the shortest oscillation
@@ -226,14 +244,21 @@ class Problem:
         stats = {"status": "not run", "iterations": 0, "runs": 0}
 
         def attempt(settle):
-            z, m, _ = best
+            z, m, traj = best
             scaled = {k: w * self.scales[k] for k, w in weights.items()}  # NLP terms are metric/scale
-            res = self.nlp.solve(z, self.params, scaled, limits, m, settle)
-            stats["runs"] += 1
-            stats["iterations"] += res["iterations"]
-            stats["status"] = res["status"]
-            m_new, traj_new = self.evaluate(self.design(res["z"]))
-            if self.better(m_new, m, weights, limits):
+            active = _union(self.peak_samples([traj], ACTIVE_LEVEL),
+                            {k: v for k, v in self.fine.items() if k != _nlp.SETTLING})
+            for _ in range(ACTIVE_ROUNDS):
+                res = self.nlp.solve(z, self.params, scaled, limits, m, settle, active)
+                stats["runs"] += 1
+                stats["iterations"] += res["iterations"]
+                stats["status"] = res["status"]
+                m_new, traj_new = self.evaluate(self.design(res["z"]))
+                missed = [k for k in active if not active[k][np.argmax(np.abs(traj_new.output(k)))]]
+                if not missed:
+                    break  # every re-simulated peak lies in the active set: the full problem's solution
+                active = _union(active, self.peak_samples([traj_new], ACTIVE_LEVEL))  # again from the start
+            if self.better(m_new, best[1], weights, limits):
                 return res["z"], m_new, traj_new
             return None
 
