@@ -17,8 +17,16 @@ the 5 cm bump (configs/quarter_car.toml) over spring_stiffness in
   simulations).
 
 Every design found is re-measured with susopt's plain simulation, so all
-objectives are compared with one metric. Run: ``python benchmarks/bench_tune.py``
-(about three minutes; ``--quick`` runs one SciPy start per method).
+objectives are compared with one metric.
+
+Scenarios: the same tune over one scenario (sprung mass 400 kg, 20 m/s) and
+over two (250 kg at 10 m/s and 400 kg at 20 m/s, worst case, a travel limit in
+each): the two-scenario NLP holds both rollouts, so it should cost about twice
+the one-scenario tune. Each is timed after a warm-up (compile cache), best of
+two runs.
+
+Run: ``python benchmarks/bench_tune.py`` (about three minutes; ``--quick``
+runs one SciPy start per method; ``--scenarios`` only the scenario timing).
 """
 
 from __future__ import annotations
@@ -95,5 +103,33 @@ def main(quick: bool = False) -> None:
               f"objective ratio min {min(r[3] for r in sel) / j_susopt:.9f} (>= 1: susopt at least as good)")
 
 
+SCENARIOS = [{"name": "driver_only", "params": {"sprung_mass": 250.0}, "road": {"speed": 10.0}},
+             {"name": "laden_fast", "params": {"sprung_mass": 400.0}, "road": {"speed": 20.0}}]
+
+
+def scenarios() -> None:
+    """One- against two-scenario worst-case peak tunes (module doc)."""
+    config = susopt.load(ROOT / "configs" / "quarter_car.toml")
+    times = {}
+    for count in (1, 2):
+        spec = {"objective": "peak_displacement", "aggregate": "worst", "variables": {k: list(v) for k, v in BOX.items()},
+                "constraints": {"max_suspension_travel": 0.06}, "scenarios": SCENARIOS[-count:]}
+        susopt.tune(config, spec=spec)  # warm-up: compile cache
+        best = np.inf
+        for _ in range(2):
+            t0 = time.perf_counter()
+            result = susopt.tune(config, spec=spec)
+            best = min(best, time.perf_counter() - t0)
+        times[count] = best
+        print(f"{count} scenario(s): {best:7.2f} s  {result.status}, worst peak "
+              f"{max(v['tuned']['peak_displacement'] for v in result.scenarios.values()):.9f} m, "
+              f"{result.solver['iterations']} IPOPT iterations, starts {[s['status'] for s in result.starts]}")
+    print(f"two-scenario / one-scenario cost: {times[2] / times[1]:.2f}x")
+
+
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if "--scenarios" in sys.argv:
+        scenarios()
+    else:
+        main(quick="--quick" in sys.argv)
+        scenarios()

@@ -26,6 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from . import metrics as _metrics
 from .integrate import step_function
 from .models.base import Model
 
@@ -102,21 +103,28 @@ def sensitivity_rollout(model: Model, n_steps: int, n_z: int, outputs: list[int]
 
 # -- the tuning NLP -------------------------------------------------------------
 
-PEAK = {"peak_displacement": "displacement", "peak_acceleration": "acceleration",
-        "max_suspension_travel": "travel", "max_tire_load_ratio": "tire_load_ratio",
-        "seat_peak_acceleration": "seat_acceleration", "max_force": "force"}
+def _roles(*forms) -> dict:
+    """Metric key -> role of the registered metrics (:data:`susopt.metrics.REGISTRY`) of ``forms``."""
+    return {key: m.role for key, m in _metrics.REGISTRY.items() if m.form in forms}
+
+
+PEAK = _roles("peak")
 """Peak metrics (max over the grid of abs(output)) and the role of their outputs
 (role ``force``: the actuator forces of a closed loop, :func:`susopt.control_tuning.augmented`)."""
-RMS = {"rms_acceleration": "acceleration", "seat_rms_acceleration": "seat_acceleration",
-       "rms_weighted_acceleration": "acceleration", "seat_rms_weighted_acceleration": "seat_acceleration"}
+RMS = _roles("rms", "weighted_rms")
 """RMS metrics and the role of their outputs."""
-WEIGHTED = ("rms_weighted_acceleration", "seat_rms_weighted_acceleration")
+WEIGHTED = tuple(_roles("weighted_rms"))
 """RMS metrics of the ISO 2631-1 Wk-weighted output (:func:`susopt.comfort.weight`)."""
 SETTLING = "settling_time"
 LOBE_MARGIN = 0.05
 """Settling-time objective: the lobe carrying the last band crossing stays
 outside the band by this fraction of the band (its crossing time has an
 infinite slope where the lobe vanishes); the earlier lobe is tried instead."""
+STATIONARY = ("stationary_rms_acceleration", "stationary_rms_weighted_acceleration",
+              "stationary_rms_suspension_travel", "stationary_rms_tire_load_ratio",
+              "seat_stationary_rms_acceleration", "seat_stationary_rms_weighted_acceleration")
+"""Stationary random-road metrics (:mod:`susopt.stationary`): sqrt of the
+largest output variance from the Lyapunov equation, exact derivatives by AD."""
 METRICS = tuple(PEAK) + tuple(RMS) + (SETTLING,)
 """Metrics the NLP formulates exactly (objective terms and upper limits)."""
 
@@ -127,11 +135,26 @@ def available(model: Model) -> tuple[str, ...]:
     return tuple(m for m in METRICS if roles[m] in model.roles)
 
 
+class _Symbolic:
+    """A CasADi expression that :func:`susopt.simulation.band_reference`'s
+    numpy arithmetic (difference, ``np.abs``) keeps symbolic."""
+
+    def __init__(self, expr):
+        self.expr = expr
+
+    def __sub__(self, other):
+        return _Symbolic(self.expr - other.expr)
+
+    def __abs__(self):
+        return ca.fabs(self.expr)
+
+
 def _context_function(simulation) -> ca.Function:
     """SX Function p -> (final, amplitude) of the primary displacement: the
     symbolic twin of :meth:`susopt.simulation.Simulation.context` (so that the
     settling band may depend on the design, e.g. an SDOF step response)."""
     from .roads import Step
+    from .simulation import band_reference
     model, exc = simulation.model, simulation.excitation
     (name,) = model.roles["displacement"]
     row = model.output_index(name)
@@ -147,12 +170,8 @@ def _context_function(simulation) -> ca.Function:
     x0 = ca.DM(model.initial_state)
     y0 = ca.substitute(ca.substitute(y, model.x, x0), model.w, ca.DM.zeros(model.w.numel()))
     final = steady(exc.final)
-    if exc.kind == "none":
-        amplitude = ca.fabs(y0)
-    elif exc.kind == "step":
-        amplitude = ca.fabs(final - y0)
-    else:
-        amplitude = ca.fabs(steady(exc.height))
+
+    amplitude = band_reference(exc.kind, _Symbolic(final), _Symbolic(y0), lambda: _Symbolic(steady(exc.height)))
     return ca.Function("settling_context", [model.p], [final, amplitude], ["p"], ["final", "amplitude"])
 
 
@@ -293,7 +312,7 @@ class TuningNLP:
     """
 
     def __init__(self, simulation, base, names, lower, upper, metrics, scales, band, window=10,
-                 fine=None, ipopt=None, compile=True):
+                 fine=None, ipopt=None, compile=True, scenarios=None, aggregate="mean"):
         model = simulation.model
         self.sim, self.model, self.names = simulation, model, tuple(names)
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
@@ -301,9 +320,15 @@ class TuningNLP:
         self.scales = {m: float(scales[m]) for m in self.metrics}
         self.peaks = [m for m in self.metrics if m in PEAK]
         self.rms = [m for m in self.metrics if m in RMS]
+        self.stationary = [m for m in self.metrics if m in STATIONARY]
         self.settling = SETTLING in self.metrics
-        nz, npk = len(self.names), len(self.peaks)
-        self.n_z, self.n_v = nz, nz + npk
+        cases = list(scenarios or [(simulation, base)])
+        S = self.n_scenarios = len(cases)
+        self.worst = aggregate == "worst" and S > 1
+        gammas = self.peaks + self.stationary  # epigraph variables, per scenario
+        nz, npk = len(self.names), len(gammas)
+        self.n_z, self.n_gamma = nz, npk
+        self.n_v = nz + S * npk + self.worst
         npar = len(self._parameter_names())
         idx = [self._parameter_names().index(n) for n in self.names]
         self.D = np.zeros((npar, nz))
@@ -311,83 +336,103 @@ class TuningNLP:
         self._idx = idx
 
         role = dict(PEAK, **RMS, settling_time="displacement")
-        rows = {m: [model.output_index(o) for o in model.roles[role[m]]] for m in self.metrics}
-        outputs = sorted({r for m in self.metrics for r in rows[m]})
+        rows = {m: [model.output_index(o) for o in model.roles[role[m]]] for m in self.metrics if m in role}
+        outputs = sorted({r for m in rows for r in rows[m]})
         pos = {o: i for i, o in enumerate(outputs)}
-        filtered = sorted({r for m in self.metrics if m in WEIGHTED for r in rows[m]})
+        filtered = sorted({r for m in rows if m in WEIGHTED for r in rows[m]})
         wpos = {o: len(outputs) + i for i, o in enumerate(filtered)}  # rows of the weighted outputs
         no, M = len(outputs) + len(filtered), simulation.n_steps + 1
         self.n_samples = M
-        sens, inputs, slot = self._sensitivity(outputs, base, compile)
         nm = len(self.metrics)
         v = ca.MX.sym("v", self.n_v)
-        ez, eg = ca.MX.sym("eps_z", nz), ca.MX.sym("eps_gamma", npk)  # expansion point offsets
-        P = ca.MX.sym("P", npar + 2 * nm + 6)
-        p_base = P[:npar]
-        weight = P[npar:npar + nm]
-        scale = dict(zip(self.metrics, ca.vertsplit(P[npar + nm:npar + 2 * nm])))
-        s_sign, s_from, s_to, s_first, s_k, s_theta = (P[npar + 2 * nm + i] for i in range(6))
-        Yd = ca.MX.sym("Y", no, M)
-        Jd = ca.MX.sym("JY", no * nz, M)
-        Hd = ca.MX.sym("HY", no * nz * nz, M)
-
+        ez, eg = ca.MX.sym("eps_z", nz), ca.MX.sym("eps_gamma", self.n_v - nz)  # expansion point offsets
+        P = ca.MX.sym("P", S * npar + 2 * nm + 6 + S)
+        weight = P[S * npar:S * npar + nm]
+        scale = dict(zip(self.metrics, ca.vertsplit(P[S * npar + nm:S * npar + 2 * nm])))
+        s_sign, s_from, s_to, s_first, s_k, s_theta = (P[S * npar + 2 * nm + i] for i in range(6))
+        omega = P[S * npar + 2 * nm + 6:]
         z = v[:nz]
-        I = ca.DM.eye(no)
-        Ye = Yd + ca.mtimes(ca.kron(ez.T, I), Jd) + 0.5 * ca.mtimes(ca.kron(ca.kron(ez, ez).T, I), Hd)
         ve = v + ca.vertcat(ez, eg)
+        I = ca.DM.eye(no)
         f, g = 0, []
         L = max(1, int(window))
         fine = fine or {}
-        self.window, self._rows = L, {}
-        for j, m in enumerate(self.peaks):
-            gam = ve[nz + j]
-            for r in rows[m]:  # one row per sample: smooth, exact; solve() switches rows off by bounds
-                g.append(ca.fabs(Ye[pos[r], :].T) / scale[m] - gam)
-                self._rows.setdefault(m, []).append(model.output_names[r])
-            f += weight[self.metrics.index(m)] * gam
-        for m in self.rms:
-            y = Ye[[(wpos if m in WEIGHTED else pos)[r] for r in rows[m]], :]
-            value = ca.sqrt(ca.sum2(y ** 2) / M) / scale[m]
-            value = ca.mmax(value) if value.numel() > 1 else value
-            g.append(value)
-            f += weight[self.metrics.index(m)] * value
-        if self.settling:
-            ctx = _context_function(simulation)
-            p_z = p_base + ca.mtimes(self.D, z)
-            r_e, r_d = self._band_rows(ctx, p_z, self.D, ez, Ye, Yd, pos[rows[SETTLING][0]], band)
-            k = ca.DM(np.arange(M))
-            t = ca.DM(simulation.t)
-            window = (k >= s_from) * (k <= s_to)
-            out = (ca.fabs(r_d) > 1) * window  # either sign: an opposite exit inside counts too
-            lobe = s_sign * r_d - 1e6 * (1 - window)
-            top = lobe == ca.mmax(lobe)
-            K_top = ca.mmax(k * top)  # the lobe's extreme sample: K when no sample is outside
-            K = ca.if_else(ca.sum1(out) > 0, ca.mmax(k * out), K_top)
-            one, nxt = (k == K), (k == K + 1)
-            rK, rK1 = ca.dot(one, r_e), ca.dot(nxt, r_e)
-            side = ca.if_else(ca.sum1(out) > 0, ca.sign(ca.dot(one, r_d)), s_sign)
-            den_d = side * (ca.dot(one, r_d) - ca.dot(nxt, r_d))
-            valid = den_d > 0
-            cross = ca.dot(one, t) + simulation.dt * valid * (side * rK - 1) / (
-                side * (rK - rK1) + 1 - valid) - simulation.excitation.onset
-            f += weight[self.metrics.index(SETTLING)] * cross / scale[SETTLING]
-            after = k > s_first
-            mask = fine.get(SETTLING, np.zeros(M, bool))
-            groups = _groups(mask, L)
-            band, self._band_last = _extrema(ca.fabs(r_d) - 1e6 * (1 - after), ca.fabs(r_e), groups)
-            g += [band, s_sign * ca.dot(top, r_e) / ca.sum1(top) - 1,
-                  (1 - s_theta) * ca.dot(k == s_k, r_e) + s_theta * ca.dot(k == s_k + 1, r_e)]
+        self.window, self._rows, self._layout = L, {}, []
+        symbols, data, self._rollouts = [], [], []
+        for c, (sim, base_c) in enumerate(cases):
+            p_base = P[c * npar:(c + 1) * npar]
+            J = 0  # this scenario's objective
+            if outputs:
+                sens, inputs, slot = self._sensitivity(outputs, base_c, compile, *([sim] if S > 1 else []))
+                rollout = _CachedRollout(sens, inputs, nz, [pos[r] for r in filtered], sim.dt, slot)
+                self._rollouts.append(rollout)
+                Yd, Jd, Hd = ca.MX.sym(f"Y{c}", no, M), ca.MX.sym(f"JY{c}", no * nz, M), \
+                    ca.MX.sym(f"HY{c}", no * nz * nz, M)
+                symbols += [Yd, Jd, Hd]
+                data += list(rollout(p_base + ca.mtimes(self.D, z)))
+                Ye = Yd + ca.mtimes(ca.kron(ez.T, I), Jd) + 0.5 * ca.mtimes(ca.kron(ca.kron(ez, ez).T, I), Hd)
+            for j, m in enumerate(gammas):
+                gam = ve[nz + c * npk + j]
+                if m in STATIONARY:  # sqrt of each output's variance: a few smooth rows
+                    var = self._variances(sim, m)(p_base + ca.mtimes(self.D, z + ez))
+                    g.append(ca.sqrt(var) / scale[m] - gam)
+                    self._layout.append(("stationary", c, m, var.numel()))
+                else:
+                    for r in rows[m]:  # one row per sample: smooth, exact; solve() switches rows off by bounds
+                        g.append(ca.fabs(Ye[pos[r], :].T) / scale[m] - gam)
+                        self._rows.setdefault(m, []).append(model.output_names[r])
+                        self._layout.append(("peak", c, m, model.output_names[r]))
+                J += weight[self.metrics.index(m)] * gam
+            for m in self.rms:
+                y = Ye[[(wpos if m in WEIGHTED else pos)[r] for r in rows[m]], :]
+                value = ca.sqrt(ca.sum2(y ** 2) / M) / scale[m]
+                value = ca.mmax(value) if value.numel() > 1 else value
+                g.append(value)
+                self._layout.append(("rms", c, m, 1))
+                J += weight[self.metrics.index(m)] * value
+            if self.settling:  # a single scenario (the parser refuses settling time with scenarios)
+                ctx = _context_function(simulation)
+                p_z = p_base + ca.mtimes(self.D, z)
+                r_e, r_d = self._band_rows(ctx, p_z, self.D, ez, Ye, Yd, pos[rows[SETTLING][0]], band)
+                k = ca.DM(np.arange(M))
+                t = ca.DM(simulation.t)
+                window = (k >= s_from) * (k <= s_to)
+                out = (ca.fabs(r_d) > 1) * window  # either sign: an opposite exit inside counts too
+                lobe = s_sign * r_d - 1e6 * (1 - window)
+                top = lobe == ca.mmax(lobe)
+                K_top = ca.mmax(k * top)  # the lobe's extreme sample: K when no sample is outside
+                K = ca.if_else(ca.sum1(out) > 0, ca.mmax(k * out), K_top)
+                one, nxt = (k == K), (k == K + 1)
+                rK, rK1 = ca.dot(one, r_e), ca.dot(nxt, r_e)
+                side = ca.if_else(ca.sum1(out) > 0, ca.sign(ca.dot(one, r_d)), s_sign)
+                den_d = side * (ca.dot(one, r_d) - ca.dot(nxt, r_d))
+                valid = den_d > 0
+                cross = ca.dot(one, t) + simulation.dt * valid * (side * rK - 1) / (
+                    side * (rK - rK1) + 1 - valid) - simulation.excitation.onset
+                J += weight[self.metrics.index(SETTLING)] * cross / scale[SETTLING]
+                after = k > s_first
+                mask = fine.get(SETTLING, np.zeros(M, bool))
+                groups = _groups(mask, L)
+                band_rows, self._band_last = _extrema(ca.fabs(r_d) - 1e6 * (1 - after), ca.fabs(r_e), groups)
+                g += [band_rows, s_sign * ca.dot(top, r_e) / ca.sum1(top) - 1,
+                      (1 - s_theta) * ca.dot(k == s_k, r_e) + s_theta * ca.dot(k == s_k + 1, r_e)]
+                self._layout.append(("settling", c, SETTLING, band_rows.numel() + 2))
+            if self.worst:  # epigraph of the largest scenario objective
+                g.append(J - ve[-1])
+                self._layout.append(("worst", c, None, 1))
+            else:
+                f += omega[c] * J
+        if self.worst:
+            f = ve[-1]
         g = ca.vertcat(*g)
         self.n_g = g.numel()
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.n_g)
-        zero_z, zero_g = ca.DM.zeros(nz), ca.DM.zeros(npk)
-        self._rollout = _CachedRollout(sens, inputs, nz, [pos[r] for r in filtered], simulation.dt, slot)
-        data = self._rollout(p_base + ca.mtimes(self.D, z))
+        zero_z, zero_g = ca.DM.zeros(nz), ca.DM.zeros(self.n_v - nz)
 
         def at(name, exprs, extra=()):
             """The metric algebra at ε = 0 on the rollout data (CasADi's VM:
             compiling it gains under 10 % and costs seconds per new problem)."""
-            fn = ca.Function(f"tune_{name}", [v, ez, eg, Yd, Jd, Hd, P, *extra], exprs)
+            fn = ca.Function(f"tune_{name}", [v, ez, eg, *symbols, P, *extra], exprs)
             res = fn(v, zero_z, zero_g, *data, P, *extra)
             return list(res) if isinstance(res, (list, tuple)) else [res]
 
@@ -414,6 +459,12 @@ class TuningNLP:
         self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
                                {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
 
+    def _variances(self, simulation, metric) -> ca.Function:
+        """p -> variances of the outputs of a stationary metric on the
+        simulation's ISO 8608 road (:func:`susopt.stationary.variance_function`)."""
+        from .stationary import variance_function
+        return variance_function(self.model, simulation.excitation, [metric])
+
     def _parameter_names(self) -> tuple[str, ...]:
         """Names of the parameter vector the sensitivity rollout takes; its
         first entries are the model's parameters (hook for
@@ -424,12 +475,13 @@ class TuningNLP:
         """The parameter vector at the parameter dict ``base``."""
         return self.model.param_vector(base)
 
-    def _sensitivity(self, outputs, base, compile):
+    def _sensitivity(self, outputs, base, compile, sim=None):
         """(function, inputs, slot): the (compiled) :func:`sensitivity_rollout`
         of the output rows ``outputs`` and its fixed inputs; ``inputs[slot]``
-        is replaced by the parameter vector at each evaluation."""
+        is replaced by the parameter vector at each evaluation. ``sim``: the
+        scenario's simulation (default: the problem's)."""
         from .compile import compiled
-        sim, model = self.sim, self.model
+        sim, model = sim or self.sim, self.model
         sens = sensitivity_rollout(model, sim.n_steps, self.n_z, outputs, sim.method)
         sens = compiled(sens) if compile else sens
         W = sim.disturbance(base)  # fixed: design variables do not move the road
@@ -447,7 +499,8 @@ class TuningNLP:
         return r_e, r_d
 
     # -- one solve ----------------------------------------------------------------
-    def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None) -> dict:
+    def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None,
+              omega=None) -> dict:
         """One IPOPT run from the scaled point ``z0``.
 
         ``base_params``: the full parameter dict (non-design values used);
@@ -459,46 +512,51 @@ class TuningNLP:
         sample after ``stop`` — or None; ``active``: output name -> mask of
         the samples whose peak rows are on (the others get an infinite upper
         bound; absent names: every sample), see
-        :meth:`susopt.problem.Problem.solve`.
+        :meth:`susopt.problem.Problem.solve`. With scenarios, ``base_params``,
+        ``limits``, ``start_metrics`` and ``active`` are lists (one entry per
+        scenario) and ``omega`` the scenario weights of a mean.
         Returns z, status, iterations, success.
         """
-        M, nz = self.n_samples, self.n_z
-        p_base = self._parameter_vector(base_params)
-        p_base[self._idx] = self.lower
+        M, nz, S = self.n_samples, self.n_z, self.n_scenarios
+        many = isinstance(base_params, (list, tuple))
+        bases, limits, starts, active = ((list(a) if many else [a]) for a in
+                                         (base_params, limits, start_metrics, active))
+        omega = np.ones(S) if omega is None else np.asarray(omega, float)
+        p_bases = []
+        for base in bases:
+            p_base = self._parameter_vector(base)
+            p_base[self._idx] = self.lower
+            p_bases.append(p_base)
         w = np.array([weights.get(m, 0.0) for m in self.metrics])
         lbx, ubx, x0 = [0.0] * nz, [1.0] * nz, list(np.clip(z0, 0, 1))
+        for c in range(S):
+            for m in self.peaks + self.stationary:
+                start = starts[c][m] / self.scales[m]
+                cap = limits[c][m] / self.scales[m] if m in limits[c] else (np.inf if weights.get(m) else 10 * start)
+                lbx.append(0.0), ubx.append(cap), x0.append(min(1.001 * start, cap))
+        if self.worst:
+            objective = [sum(weights.get(m, 0.0) * starts[c][m] / self.scales[m] for m in self.metrics
+                             if m != SETTLING) for c in range(S)]
+            lbx.append(-np.inf), ubx.append(np.inf), x0.append(1.001 * max(objective))
         lbg, ubg = [], []
-        for m in self.peaks:
-            start = start_metrics[m] / self.scales[m]
-            cap = limits[m] / self.scales[m] if m in limits else (np.inf if weights.get(m) else 10 * start)
-            lbx.append(0.0), ubx.append(cap), x0.append(min(1.001 * start, cap))
-            for name in self._rows[m]:
-                on = np.ones(M, bool) if active is None or name not in active else active[name]
+        extra = [0.0] * 6
+        for kind, c, m, item in self._layout:
+            if kind == "peak":
+                on = np.ones(M, bool) if active[c] is None or item not in active[c] else active[c][item]
                 lbg += [-np.inf] * M
                 ubg += list(np.where(on, 0.0, np.inf))
-        for m in self.rms:
-            lbg.append(-np.inf), ubg.append(limits[m] / self.scales[m] if m in limits else np.inf)
-        extra = [0.0] * 6
-        if self.settling:
-            t = self.sim.t - self.sim.excitation.onset
-            first, k_lim, theta = M, 0, 0.0  # band imposed on samples k > first
-            if SETTLING in limits:
-                after = t > limits[SETTLING]
-                k_lim = max(int(np.argmax(after)) - 1, 0) if after.any() else M - 2
-                theta = (limits[SETTLING] - t[k_lim]) / self.sim.dt
-                first = k_lim
-            lobe = settle is not None and settle.get("lobe", True)
-            if settle is not None:
-                first = min(first, settle["stop"])
-                extra[:3] = [settle["sign"], settle["start"], settle["stop"]]
-            if not lobe:
-                w[self.metrics.index(SETTLING)] = 0.0
-            extra[3:] = [first, k_lim, theta]
-            band = np.where(self._band_last > first, 1.0, np.inf)
-            lbg += [-np.inf] * band.size + [LOBE_MARGIN if lobe else -np.inf,
-                                  -1.0 if SETTLING in limits else -np.inf]
-            ubg += list(band) + [np.inf, 1.0 if SETTLING in limits else np.inf]
-        P = np.concatenate([p_base, w, [self.scales[m] for m in self.metrics], extra])
+            elif kind == "stationary":
+                lbg += [-np.inf] * item
+                ubg += [0.0] * item
+            elif kind == "rms":
+                lbg.append(-np.inf), ubg.append(limits[c][m] / self.scales[m] if m in limits[c] else np.inf)
+            elif kind == "worst":
+                lbg.append(-np.inf), ubg.append(0.0)
+            else:  # settling
+                lb, ub, extra = self._settling_bounds(limits[c], settle, w)
+                lbg += lb
+                ubg += ub
+        P = np.concatenate([*p_bases, w, [self.scales[m] for m in self.metrics], extra, omega])
         solver = self.solver if self.settling else self._near
         res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P)
         stats = solver.stats()
@@ -506,3 +564,26 @@ class TuningNLP:
         return {"z": z, "status": stats["return_status"], "iterations": int(stats["iter_count"]),
                 "success": bool(stats["success"]), "objective": float(res["f"])}
 
+    def _settling_bounds(self, limits, settle, w):
+        """Bounds of the settling rows and the six lobe parameters (see the
+        class doc); zeroes the settling weight in ``w`` for a band-only solve."""
+        M = self.n_samples
+        t = self.sim.t - self.sim.excitation.onset
+        extra = [0.0] * 6
+        first, k_lim, theta = M, 0, 0.0  # band imposed on samples k > first
+        if SETTLING in limits:
+            after = t > limits[SETTLING]
+            k_lim = max(int(np.argmax(after)) - 1, 0) if after.any() else M - 2
+            theta = (limits[SETTLING] - t[k_lim]) / self.sim.dt
+            first = k_lim
+        lobe = settle is not None and settle.get("lobe", True)
+        if settle is not None:
+            first = min(first, settle["stop"])
+            extra[:3] = [settle["sign"], settle["start"], settle["stop"]]
+        if not lobe:
+            w[self.metrics.index(SETTLING)] = 0.0
+        extra[3:] = [first, k_lim, theta]
+        band = np.where(self._band_last > first, 1.0, np.inf)
+        lbg = [-np.inf] * band.size + [LOBE_MARGIN if lobe else -np.inf, -1.0 if SETTLING in limits else -np.inf]
+        ubg = list(band) + [np.inf, 1.0 if SETTLING in limits else np.inf]
+        return lbg, ubg, extra

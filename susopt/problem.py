@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import metrics as _metrics
 from . import nlp as _nlp
 from .errors import ConfigError
 
@@ -86,21 +87,14 @@ def _lobe(trajectory, band: float, before: int | None = None):
             "stop": int(behind[0] - 1) if behind.size else min(r.size, n - 1) - 1}
 
 
-def measure(trajectory, metric: str, band: float) -> float:
-    """One metric of :func:`susopt.metrics.summary`, by the same plain functions."""
-    from . import metrics
-    model = trajectory.model
-    if metric == _nlp.SETTLING:
-        ctx = trajectory.context
-        ts = metrics.settling_time(trajectory.t, trajectory.output(ctx.displacement), ctx.final,
-                                   ctx.amplitude, ctx.onset, band)
-        return float(np.max(ts))
-    role = _nlp.PEAK.get(metric) or _nlp.RMS[metric]
-    y = trajectory.output(model.roles[role])
-    if metric in _nlp.WEIGHTED:
-        from .comfort import weighted_rms
-        return float(weighted_rms(y, trajectory.simulation.dt).max())
-    return float((metrics.peak(y) if metric in _nlp.PEAK else metrics.rms(y)).max())
+def measure(trajectory, key: str, band: float) -> float:
+    """One metric of a (re-)simulated design: the registry's definition
+    (:func:`susopt.metrics.measure`); a stationary metric from the Lyapunov
+    equation at the trajectory's parameters and road (:mod:`susopt.stationary`)."""
+    if key in _nlp.STATIONARY:
+        from .stationary import metrics as stationary
+        return float(stationary(trajectory.model, trajectory.params, trajectory.simulation.excitation, [key])[key])
+    return _metrics.measure(trajectory, key, band)
 
 
 class Problem:
@@ -127,13 +121,16 @@ class Problem:
         """Plain simulation of a full parameter dict and its metrics: all of
         :meth:`Trajectory.metrics` when ``full``, else only the problem's
         metrics, computed with the same plain functions (faster for search)."""
+        return self._run(self.sim, params, full)
+
+    def _run(self, simulation, params, full):
         import warnings
-        trajectory = self.sim.run(params)
+        trajectory = simulation.run(params)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a candidate that never settles is ranked last
-            if full:
-                return trajectory.metrics(self.band), trajectory
-            return {m: measure(trajectory, m, self.band) for m in self.metrics}, trajectory
+            values = trajectory.metrics(self.band) if full else {}
+            values.update({m: measure(trajectory, m, self.band) for m in self.metrics if m not in values})
+            return values, trajectory
 
     def score(self, metrics, weights=None, limits=None):
         """(objective, violation): the weighted sum of metric/scale and the
@@ -152,6 +149,10 @@ class Problem:
         if infeasible_new != infeasible_old:
             return infeasible_old
         return a < b - 1e-9 * max(abs(b), 1e-300) if np.isfinite(b) else np.isfinite(a)
+
+    def summary(self, metrics) -> dict:
+        """The metrics dict the report shows (one scenario: ``metrics`` itself)."""
+        return metrics
 
     def rank(self, metrics, weights=None, limits=None):
         value, excess = self.score(metrics, weights, limits)
@@ -209,6 +210,20 @@ class Problem:
                     masks[name] = _widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0), widen)
         return masks
 
+    # -- the active set of peak rows (overridden per scenario by ScenarioProblem) ----------
+    def _active(self, trajectory, previous) -> dict:
+        """``previous`` grown by the peaks of ``trajectory`` (:meth:`peak_samples`)."""
+        return _union(self.peak_samples([trajectory], ACTIVE_LEVEL),
+                      {k: v for k, v in previous.items() if k != _nlp.SETTLING})
+
+    @staticmethod
+    def _missed(active, trajectory) -> bool:
+        """Whether a peak of ``trajectory`` lies outside the active set."""
+        return any(not mask[np.argmax(np.abs(trajectory.output(k)))] for k, mask in active.items())
+
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
+        return self.nlp.solve(z, self.params, weights, limits, metrics, settle, active)
+
     def _window(self) -> int:
         """Samples per coarse epigraph row: 0.4 of the shortest oscillation
         period of the model over the box corners, so that two local peaks of
@@ -246,18 +261,16 @@ class Problem:
         def attempt(settle):
             z, m, traj = best
             scaled = {k: w * self.scales[k] for k, w in weights.items()}  # NLP terms are metric/scale
-            active = _union(self.peak_samples([traj], ACTIVE_LEVEL),
-                            {k: v for k, v in self.fine.items() if k != _nlp.SETTLING})
+            active = self._active(traj, self.fine)
             for _ in range(ACTIVE_ROUNDS):
-                res = self.nlp.solve(z, self.params, scaled, limits, m, settle, active)
+                res = self._solve_nlp(z, scaled, limits, m, settle, active)
                 stats["runs"] += 1
                 stats["iterations"] += res["iterations"]
                 stats["status"] = res["status"]
                 m_new, traj_new = self.evaluate(self.design(res["z"]))
-                missed = [k for k in active if not active[k][np.argmax(np.abs(traj_new.output(k)))]]
-                if not missed:
+                if not self._missed(active, traj_new):
                     break  # every re-simulated peak lies in the active set: the full problem's solution
-                active = _union(active, self.peak_samples([traj_new], ACTIVE_LEVEL))  # again from the start
+                active = self._active(traj_new, active)  # grown; solved again from the start
             if self.better(m_new, best[1], weights, limits):
                 return res["z"], m_new, traj_new
             return None
@@ -291,3 +304,95 @@ class Problem:
             if improved is None or any(np.abs(best[0] - k).max() < 1e-4 for k in known):
                 break
         return best, stats
+
+
+class ScenarioProblem(Problem):
+    """A tuning problem over several scenarios (``spec.scenarios``): each has
+    its own parameter overrides, road and limits; the objective of a design
+    is the largest scenario objective (``aggregate = "worst"``) or their
+    weighted mean (``"mean"``), and every limit holds in every scenario.
+
+    Metrics are dicts scenario name -> metrics dict, trajectories dicts
+    scenario name -> Trajectory; the one NLP (:class:`susopt.nlp.TuningNLP`
+    with ``scenarios``) holds every scenario's rollout.
+    """
+
+    FORMULATION = "single shooting over every scenario, second-order sensitivity rollouts"
+
+    def __init__(self, simulation, params, spec, band: float, file="<api>"):
+        from .simulation import Simulation
+        super().__init__(simulation, params, spec, band, file)
+        self.cases = spec.scenarios
+        self.omega = np.array([c.weight for c in self.cases]) / sum(c.weight for c in self.cases)
+        self.sims = {c.name: Simulation(self.model, c.excitation, float(simulation.t[-1]), simulation.dt,
+                                        simulation.method) for c in self.cases}
+
+    def case_params(self, params) -> dict:
+        """Scenario name -> the full parameter dict of design ``params`` in it."""
+        return {c.name: {**params, **c.params} for c in self.cases}
+
+    def case_limits(self, limits) -> dict:
+        return {c.name: {**limits, **c.constraints} for c in self.cases}
+
+    def evaluate(self, params, full: bool = False):
+        values, trajectories = {}, {}
+        for c in self.cases:
+            values[c.name], trajectories[c.name] = self._run(self.sims[c.name], {**params, **c.params}, full)
+        return values, trajectories
+
+    def scenario_objectives(self, metrics, weights=None) -> dict:
+        weights = self.weights if weights is None else weights
+        return {c.name: sum(w * metrics[c.name][m] for m, w in weights.items()) for c in self.cases}
+
+    def score(self, metrics, weights=None, limits=None):
+        """(objective, violation): the worst or weighted-mean scenario
+        objective, and the largest relative excess over a limit in any scenario."""
+        limits = self.case_limits(self.spec.constraints if limits is None else limits)
+        each = np.array(list(self.scenario_objectives(metrics, weights).values()))
+        value = float(each.max() if self.spec.aggregate == "worst" else self.omega @ each)
+        excess = max([metrics[c][m] / lim - 1 for c, lims in limits.items() for m, lim in lims.items()], default=0.0)
+        value = value if np.isfinite(value) else np.inf
+        excess = max(excess, 0.0) if np.isfinite(excess) else np.inf
+        return value, excess
+
+    def summary(self, metrics) -> dict:
+        """Metric -> its largest value over the scenarios (the report's summary)."""
+        keys = next(iter(metrics.values()))
+        return {k: max(metrics[c.name][k] for c in self.cases) for k in keys}
+
+    def set_scales(self, baseline, candidates):
+        """As :meth:`Problem.set_scales`, on the worst (or weighted mean)
+        over the scenarios of each metric."""
+        def pool(values):
+            each = np.array([values[c.name] for c in self.cases])
+            return each.max() if self.spec.aggregate == "worst" else self.omega @ each
+
+        reduce = {m: pool({c.name: baseline[c.name][m] for c in self.cases}) for m in self.metrics}
+        flat = [{m: pool({c.name: cand[c.name][m] for c in self.cases}) for m in self.metrics} for cand in candidates]
+        super().set_scales(reduce, flat)
+
+    def set_fine(self, trajectories, level: float = 0.5, widen: int = 10):
+        self.fine = {c.name: self.peak_samples([t[c.name] for t in trajectories], level, widen) for c in self.cases}
+
+    def _active(self, trajectory, previous) -> dict:
+        return {c.name: _union(self.peak_samples([trajectory[c.name]], ACTIVE_LEVEL), previous[c.name])
+                for c in self.cases}
+
+    def _missed(self, active, trajectory) -> bool:
+        return any(Problem._missed(active[c.name], trajectory[c.name]) for c in self.cases)
+
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
+        names = [c.name for c in self.cases]
+        bases = self.case_params(self.params)
+        return self.nlp.solve(z, [bases[n] for n in names], weights, [self.case_limits(limits)[n] for n in names],
+                              [metrics[n] for n in names], settle, [active[n] for n in names], self.omega)
+
+    @property
+    def nlp(self) -> _nlp.TuningNLP:
+        if self._nlp is None:
+            bases = self.case_params(self.params)
+            cases = [(self.sims[c.name], bases[c.name]) for c in self.cases]
+            self._nlp = _nlp.TuningNLP(cases[0][0], cases[0][1], self.names, self.lower, self.upper, self.metrics,
+                                       self.scales, self.band, window=self._window(), fine={},
+                                       scenarios=cases, aggregate=self.spec.aggregate)
+        return self._nlp

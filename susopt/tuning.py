@@ -35,7 +35,7 @@ from . import nlp as _nlp
 from .schema import hint
 from .errors import SolverError
 
-from .problem import CONVERGED, FEASIBILITY, Problem
+from .problem import CONVERGED, FEASIBILITY, Problem, ScenarioProblem
 from .results import Result
 
 
@@ -61,7 +61,29 @@ class Spec:
     controller: str | None = None
     controller_variables: dict = field(default_factory=dict)
     max_evaluations: int = 60
+    scenarios: tuple = ()
+    aggregate: str = "mean"
 
+
+@dataclass(frozen=True)
+class Scenario:
+    """One design case of ``[[tune.scenarios]]``: ``params`` overrides the
+    model parameters, ``excitation`` is the config's road with the
+    scenario's ``road`` overrides; ``weight`` counts in a mean; the
+    ``[tune.constraints]`` limits hold in every scenario, ``constraints``
+    (optional) overrides some of them in this one."""
+
+    name: str
+    weight: float = 1.0
+    params: dict = field(default_factory=dict)
+    excitation: object = None
+    constraints: dict = field(default_factory=dict)
+
+
+AGGREGATES = ("worst", "mean")
+"""``[tune] aggregate``: minimise the largest scenario objective, or their weighted mean."""
+MAX_SCENARIOS = 16
+"""Most scenarios of one tune (each adds a rollout to the NLP)."""
 
 
 def section(config) -> Spec:
@@ -106,6 +128,8 @@ def parse(table, config) -> Spec:
     for name in sub.data:
         if name.startswith(control_tuning.PREFIX):
             continue  # controller parameters: below
+        if name.startswith("road."):
+            raise sub.error(name, ROAD_VARIABLES.get(name, f"unknown road key{hint(name, list(ROAD_VARIABLES))}"))
         if name not in model.param_names:
             raise sub.error(name, f"unknown {model.kind} parameter{hint(name, model.param_names)}")
         bounds = sub.get(name, kind="list[float]")
@@ -122,6 +146,13 @@ def parse(table, config) -> Spec:
     _check_disturbance(sub, config, variables)
     _check_box(sub, config, variables)
     variables.update(extra)
+    aggregate = table.get("aggregate", "mean", "str", choices=AGGREGATES)
+    scenarios = _scenarios(table, config, variables, metric_key)
+    if scenarios and controller:
+        raise table.error("scenarios", "scenarios are not supported with controller variables")
+    if scenarios and any(m == _nlp.SETTLING for m in (*objective, *table.data.get("constraints", {}))):
+        raise table.error("scenarios", "settling_time cannot be tuned over scenarios (its lobe-by-lobe "
+                          "search is per response); use peak or RMS metrics")
 
     sub = table.table("constraints")
     constraints = {}
@@ -131,6 +162,8 @@ def parse(table, config) -> Spec:
 
     pareto = None
     if "pareto" in table:
+        if scenarios:
+            raise table.error("pareto", "a Pareto front over scenarios is not supported; tune one scenario")
         sub = table.table("pareto")
         metric = sub.get("metric", kind="str", choices=metrics)
         if metric in objective:
@@ -153,7 +186,87 @@ def parse(table, config) -> Spec:
                             f"must be between 2 and 100000, got {v!r}") if controller else 60
     table.finish()
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
-                evaluations)
+                evaluations, scenarios, aggregate)
+
+
+ROAD_VARIABLES = {
+    "road.height": "road keys cannot be tune variables yet: the NLP holds the sampled road input fixed; "
+                   "sweep it ([sweep.variables]) or tune over [[tune.scenarios]] heights",
+    "road.speed": "cannot be a tune variable: the sampled road input moves across the time grid with the "
+                  "speed (no exact derivative on the grid); sweep it or use [[tune.scenarios]] speeds",
+    "road.length": "cannot be a tune variable: the bump's start and end move across the time grid with the "
+                   "length (no exact derivative on the grid); sweep it or use [[tune.scenarios]] lengths",
+}
+"""Why each road key is refused as a design variable."""
+
+
+def _road_table(excitation) -> dict:
+    """The ``[road]`` keys of ``excitation`` (the config's road, for overrides)."""
+    import dataclasses
+    values = dataclasses.asdict(excitation)
+    names = {"road_class": "class", "tracks_mode": "tracks"}
+    return {names.get(k, k): v for k, v in values.items()}
+
+
+def _scenarios(table, config, variables, metric_key) -> tuple:
+    """The ``[[tune.scenarios]]`` array: each scenario's overrides validated
+    against the model and the road schemas, its road built, its integrator
+    step checked over the design box."""
+    from . import roads
+    from .config import _excitation, check_step
+    from .schema import Table
+    table.used.add("scenarios")
+    raw = table.data.get("scenarios")
+    if raw is None:
+        return ()
+    if not isinstance(raw, list) or not raw or not all(isinstance(x, dict) for x in raw):
+        raise table.error("scenarios", "must be an array of tables ([[tune.scenarios]] with name, weight, "
+                          "params, road)")
+    if len(raw) > MAX_SCENARIOS:
+        raise table.error("scenarios", f"{len(raw)} scenarios, at most {MAX_SCENARIOS} are accepted")
+    model, out = config.model, []
+    road_key = "forcing" if model.kind == "sdof" else "road"
+    schemas = roads.FORCING_SCHEMAS if model.kind == "sdof" else roads.ROAD_SCHEMAS
+    for i, item in enumerate(raw):
+        sub = Table(item, table.file, f"{table.key('scenarios')}[{i}]")
+        name = sub.get("name", kind="str", check=lambda v: None if v.strip() else "must not be empty")
+        if any(sc.name == name for sc in out):
+            raise sub.error("name", f"duplicate scenario name {name!r}")
+        weight = sub.get("weight", 1.0, check=lambda v: None if 0 <= v < np.inf else f"must be >= 0, got {v!r}")
+        ptab, params = sub.table("params"), {}
+        for key in ptab.data:
+            if key not in model.param_names:
+                raise ptab.error(key, f"unknown {model.kind} parameter{hint(key, model.param_names)}")
+            if key in variables:
+                raise ptab.error(key, "is a design variable; a scenario cannot fix it")
+            value = ptab.get(key)
+            problem = model.param(key).check(value)
+            if problem:
+                raise ptab.error(key, problem)
+            params[key] = value
+        overrides = sub.table(road_key).data
+        base = _road_table(config.excitation)
+        kind = overrides.get("kind", base["kind"])
+        if isinstance(kind, str) and kind in schemas:
+            base = {k: v for k, v in base.items() if k in schemas[kind].names and k != "kind"}
+        else:
+            base = {}
+        excitation = _excitation(Table({"kind": kind, **base, **overrides}, table.file, sub.key(road_key)), schemas)
+        ctab, limits = sub.table("constraints"), {}
+        for key in ctab.data:
+            metric_key(ctab, key, key)
+            limits[key] = ctab.get(key, check=lambda v: None if v > 0 else f"upper limit must be > 0, got {v!r}")
+        sub.finish()
+        full = {**config.params, **params}
+        check_step(table.file, model, model.param_dict(full), excitation, config.dt, config.method, sub.key("params"))
+        case = type(config)(config.path, config.name, model, model.param_dict(full), excitation, config.t_end,
+                            config.dt, config.method, config.band)
+        _check_box(Table(table.data.get("variables", {}), table.file, table.key("variables")), case,
+                   {k: v for k, v in variables.items() if k in model.param_names}, f" in scenario {name!r}")
+        out.append(Scenario(name, weight, params, excitation, limits))
+    if not sum(sc.weight for sc in out) > 0:
+        raise table.error("scenarios", "the scenario weights must not all be 0")
+    return tuple(out)
 
 
 SEARCH_STEPS = 200_000_000
@@ -176,7 +289,7 @@ def box_points(n: int) -> np.ndarray:
     return np.vstack([corners, qmc.LatinHypercube(d=n, seed=0).random(BOX_INTERIOR)])
 
 
-def _check_box(sub, config, variables):
+def _check_box(sub, config, variables, where: str = ""):
     """The integrator must be stable over the whole box, not only at the
     nominal point: a corner beyond the step's stability limit (e.g. a 1e9 N/m
     tyre at dt = 1 ms) would make the search and IPOPT chase NaN. Checked at
@@ -207,11 +320,11 @@ def _check_box(sub, config, variables):
             h = limit({**nominal, name: value})
             if config.dt > h:
                 unit = model.param(name).unit
-                raise sub.error(name, f"at {name} = {value:g} {unit} {label} is unstable at dt = {config.dt:g} s "
+                raise sub.error(name, f"at {name} = {value:g} {unit}{where} {label} is unstable at dt = {config.dt:g} s "
                                 f"(stability limit {h:.4g} s); narrow the bound or use simulation.dt < {h:.4g} s")
     h, values = worst
     at = ", ".join(f"{k} = {v:g} {model.param(k).unit}" for k, v in values.items())
-    raise sub.error(names[0], f"at {at} {label} is unstable at dt = {config.dt:g} s (stability limit "
+    raise sub.error(names[0], f"at {at}{where} {label} is unstable at dt = {config.dt:g} s (stability limit "
                     f"{h:.4g} s); narrow the box or use simulation.dt < {h:.4g} s")
 
 
@@ -247,6 +360,7 @@ class TuneResult(Result):
     starts: list
     pareto: list | None
     units: dict = field(default_factory=dict)
+    scenarios: dict | None = None
     trajectories: dict = field(repr=False, default_factory=dict)
     figure_options: dict = field(repr=False, default_factory=dict)
 
@@ -259,16 +373,21 @@ class TuneResult(Result):
                                              "solver", "constraints", "starts")}
         if self.pareto is not None:
             out["pareto"] = self.pareto
+        if self.scenarios is not None:
+            out["aggregate"] = self.figure_options["aggregate"]
+            out["scenarios"] = self.scenarios
         out["units"] = self.units
         return out
 
     def to_frame(self):
         """Baseline and tuned trajectories side by side (``trajectory.csv``):
-        column ``t``, then ``baseline_<column>`` and ``tuned_<column>``."""
+        column ``t``, then ``baseline_<column>`` and ``tuned_<column>`` (with
+        scenarios ``<scenario>_baseline_<column>``, ``<scenario>_tuned_<column>``)."""
         import pandas as pd
-        base, tuned = (self.trajectories[k].frame() for k in ("baseline", "tuned"))
-        return pd.concat([base[["t"]], base.drop(columns="t").add_prefix("baseline_"),
-                          tuned.drop(columns="t").add_prefix("tuned_")], axis=1)
+        frames = {label.replace(": ", "_"): traj.frame() for label, traj in self.trajectories.items()}
+        first = next(iter(frames.values()))
+        return pd.concat([first[["t"]], *(f.drop(columns="t").add_prefix(f"{label}_") for label, f in frames.items())],
+                         axis=1)
 
     def pareto_frame(self):
         """The Pareto front (``pareto.csv``), or None without a front."""
@@ -343,6 +462,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
         from . import control_tuning
         ctrl = next(c for c in control_tuning.controllers_of(config) if c.name == spec.controller)
         problem = control_tuning.Problem(simulation, params, spec, band, file, ctrl)
+    elif spec.scenarios:
+        problem = ScenarioProblem(simulation, params, spec, band, file)
     else:
         problem = Problem(simulation, params, spec, band, file)
     say = progress or (lambda line: None)
@@ -389,12 +510,11 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     feasible = excess <= FEASIBILITY
 
     pareto = _pareto(problem, z, tuned, Z, evaluated, say) if spec.pareto and feasible else None
-    constraints = {m: {"limit": lim, "value": tuned[m], "satisfied": bool(tuned[m] <= lim * (1 + FEASIBILITY))}
-                   for m, lim in spec.constraints.items()}
+    constraints = _constraints(problem, tuned)
     status = "optimal" if feasible and records[best]["converged"] else ("feasible" if feasible else "infeasible")
     variables = {k: problem.design(z)[k] for k in problem.names}
     return TuneResult(
-        status=status, variables=variables, baseline=base_metrics, tuned=tuned,
+        status=status, variables=variables, baseline=problem.summary(base_metrics), tuned=problem.summary(tuned),
         objective={"baseline": problem.score(base_metrics)[0], "tuned": value,
                    "terms": {m: {"weight": w, "scale": problem.scales[m]} for m, w in spec.objective.items()}},
         solver={"name": problem.SOLVER, "formulation": problem.FORMULATION,
@@ -404,9 +524,39 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                 "search_time": t_search, "wall_time": time.perf_counter() - t_start,
                 **(_controller_summary(problem, records) if spec.controller else {})},
         constraints=constraints, starts=records, pareto=pareto,
-        units=_units(config, spec, variables, tuned),
-        trajectories={"baseline": base_traj, "tuned": tuned_traj},
+        units=_units(config, spec, variables, problem.summary(tuned)),
+        scenarios=_scenario_report(problem, base_metrics, tuned) if spec.scenarios else None,
+        trajectories=({f"{c.name}: {k}": traj[c.name] for c in spec.scenarios
+                       for k, traj in (("baseline", base_traj), ("tuned", tuned_traj))} if spec.scenarios
+                      else {"baseline": base_traj, "tuned": tuned_traj}),
         figure_options=_figure_options(config, spec))
+
+
+def _constraints(problem, metrics) -> dict:
+    """Metric -> limit, achieved value and whether it holds; over scenarios,
+    in the scenario closest to (or furthest beyond) its limit, named."""
+    cases = problem.case_limits(problem.spec.constraints) if problem.spec.scenarios else {None: problem.spec.constraints}
+    out = {}
+    for m in {k for lims in cases.values() for k in lims}:
+        rows = [(metrics[c][m] if c is not None else metrics[m], lims[m], c) for c, lims in cases.items() if m in lims]
+        value, limit, case = max(rows, key=lambda r: r[0] / r[1])
+        out[m] = {"limit": limit, "value": value, "satisfied": bool(value <= limit * (1 + FEASIBILITY)),
+                  **({"scenario": case} if case is not None else {})}
+    return out
+
+
+def _scenario_report(problem, baseline, tuned) -> dict:
+    """``scenarios`` of result.json: per scenario its weight, overrides, road,
+    re-simulated baseline and tuned metrics, objective and limits."""
+    base_j, tuned_j = problem.scenario_objectives(baseline), problem.scenario_objectives(tuned)
+    limits = problem.case_limits(problem.spec.constraints)
+    return {c.name: {"weight": c.weight, "params": c.params, "road": _road_table(c.excitation),
+                     "baseline": baseline[c.name], "tuned": tuned[c.name],
+                     "objective": {"baseline": base_j[c.name], "tuned": tuned_j[c.name]},
+                     "constraints": {m: {"limit": lim, "value": tuned[c.name][m],
+                                         "satisfied": bool(tuned[c.name][m] <= lim * (1 + FEASIBILITY))}
+                                     for m, lim in limits[c.name].items()}}
+            for c in problem.spec.scenarios}
 
 
 def _controller_summary(problem, records) -> dict:
@@ -440,7 +590,8 @@ def _units(config, spec, variables, metrics) -> dict:
 def _figure_options(config, spec) -> dict:
     """What the figures need besides the numbers: the objective terms, the
     limits, the front's metric and, in closed loop, the actuator's force limit."""
-    options = {"objective": dict(spec.objective), "limits": dict(spec.constraints),
+    options = {"objective": dict(spec.objective), "limits": dict(spec.constraints), "aggregate": spec.aggregate,
+               "scenario_limits": {c.name: {**spec.constraints, **c.constraints} for c in spec.scenarios},
                "pareto": spec.pareto[0] if spec.pareto else None, "force_limit": None}
     if spec.controller:
         from .control_tuning import controllers_of
@@ -495,7 +646,9 @@ def _title(result) -> str:
         return f"{value:.4g} {unit}".rstrip() if unit not in ("–", "") else f"{value:.4g}"
 
     design = ", ".join(f"{k} = {number(k, v)}" for k, v in result.variables.items())
-    parts = [f"objective {result.objective['baseline']:.4g} → {result.objective['tuned']:.4g}"]
+    what = (f"objective ({result.figure_options['aggregate']} of {len(result.scenarios)} scenarios)"
+            if result.scenarios else "objective")
+    parts = [f"{what} {result.objective['baseline']:.4g} → {result.objective['tuned']:.4g}"]
     for m in result.figure_options["objective"]:
         parts.append(f"{m.replace('_', ' ')} {number(m, result.baseline[m])} → {number(m, result.tuned[m])}")
     for m, c in result.constraints.items():
@@ -503,25 +656,72 @@ def _title(result) -> str:
     return f"{result.status}: {design}\n" + "; ".join(parts)
 
 
+def _limit_lines(ax, role, limits):
+    """The upper limits of the peak metrics of ``role``, dotted at ± limit."""
+    from . import plots
+    unit, scale = plots.UNITS[role]
+    for m, limit in limits.items():
+        if _nlp.PEAK.get(m) == role:
+            for sign in (1, -1):
+                ax.axhline(sign * scale * limit, color="tab:red", ls=":", lw=1.2,
+                           label=f"limit: {m.replace('_', ' ')}" if sign > 0 else None)
+
+
+def scenario_figure(result):
+    """One column per scenario, one row per output role: baseline (solid)
+    against tuned (dashed), the scenario's road and its limits."""
+    import matplotlib.pyplot as plt
+
+    from . import plots
+    options, names = result.figure_options, list(result.scenarios)
+    first = next(iter(result.trajectories.values()))
+    model = first.model
+    roles = [r for r in ("displacement", "acceleration", "seat_acceleration", "travel", "tire_load_ratio")
+             if r in model.roles]
+    fig, axes = plt.subplots(len(roles), len(names), figsize=(5.2 * len(names), 2.3 * len(roles) + 1.0),
+                             sharex=True, squeeze=False)
+    for j, name in enumerate(names):
+        for i, role in enumerate(roles):
+            ax, (unit, scale) = axes[i, j], plots.UNITS[role]
+            for k, label in enumerate(("baseline", "tuned")):
+                traj = result.trajectories[f"{name}: {label}"]
+                for out in model.roles[role]:
+                    ax.plot(traj.t, scale * traj.output(out), "-" if k == 0 else "--", lw=1.3,
+                            label=f"{label}: {plots.pretty(out)}")
+            if role == "displacement":
+                traj = result.trajectories[f"{name}: baseline"]
+                for c in plots.road_channels(model)[:1]:
+                    ax.plot(traj.t, 1e3 * traj.W[model.disturbances.index(c)], color="0.55", lw=1, label="road")
+            _limit_lines(ax, role, options["scenario_limits"][name])
+            ax.set_ylabel(f"{plots.TITLES[role]} [{unit}]")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=6, loc="upper right")
+        j_s = result.scenarios[name]["objective"]
+        axes[0, j].set_title(f"scenario {name}: objective {j_s['baseline']:.4g} → {j_s['tuned']:.4g}", fontsize=9)
+        axes[-1, j].set_xlabel("time [s]")
+    fig.suptitle(_title(result), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def comparison_figure(result):
     """Baseline against tuned response (closed loop: with the actuator force),
-    the upper limits of peak metrics drawn as dashed lines in their panel."""
+    the upper limits of peak metrics drawn as dashed lines in their panel;
+    over scenarios, :func:`scenario_figure`."""
     from . import plots
     options = result.figure_options
+    if result.scenarios:
+        return scenario_figure(result)
     if options["force_limit"] is not None:
         from .control_tuning import comparison_figure as closed_loop
         fig = closed_loop(result.trajectories, "", options["force_limit"])
     else:
         fig = plots.response(result.trajectories)
-    for m, limit in options["limits"].items():
-        role = _nlp.PEAK.get(m)
-        unit, scale = plots.UNITS.get(role, (None, 1.0))
-        for ax in fig.axes:
-            if role in plots.TITLES and ax.get_ylabel().startswith(plots.TITLES[role] + " ["):
-                for sign in (1, -1):
-                    ax.axhline(sign * scale * limit, color="tab:red", ls=":", lw=1.2,
-                               label=f"limit: {m.replace('_', ' ')}" if sign > 0 else None)
-                ax.legend(fontsize=7, loc="upper right", ncol=2 if len(ax.lines) > 4 else 1)
+    for ax in fig.axes:
+        role = next((r for r, t in plots.TITLES.items() if ax.get_ylabel().startswith(t + " [")), None)
+        if role and any(_nlp.PEAK.get(m) == role for m in options["limits"]):
+            _limit_lines(ax, role, options["limits"])
+            ax.legend(fontsize=7, loc="upper right", ncol=2 if len(ax.lines) > 4 else 1)
     fig.axes[0].set_title(_title(result), fontsize=9)
     fig.tight_layout()
     return fig

@@ -34,7 +34,8 @@ def test_path_and_config_agree(result, tmp_path):
     assert again.variables == pytest.approx(result.variables, rel=1e-9)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["qc.toml"]
     out = result.save(tmp_path / "out")
-    assert sorted(p.name for p in out.iterdir()) == ["comparison.png", "result.json", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["comparison.png", "result.json",
+                                                                                 "trajectory.csv"]
     saved = json.loads((out / "result.json").read_text())
     assert saved["units"]["damping"] == "N s/m" and saved["units"]["peak_displacement"] == "m"
     assert saved["units"]["objective"] == "m"
@@ -63,8 +64,9 @@ def test_dict_spec_parsed_against_the_simulation():
 @pytest.mark.parametrize("tune_text, key, message", [
     ('[tune.variables]\ntire_stiffness = [150000.0, 1.0e9]', "tune.variables.tire_stiffness",
      "tire_stiffness = 1e+09 N/m RK4 is unstable at dt = 0.001 s (stability limit"),
-    ('[tune.variables]\nspring_stiffness = [10000.0, 1.0e300]', "tune.variables.spring_stiffness",
-     "stability limit"),
+    ('[tune.variables]\nsprung_mass = [100.0, 1.0e300]', "tune.variables.sprung_mass",
+     "physically plausible"),
+    ('[tune.variables]\ndamping = [300.0, inf]', "tune.variables.damping", "finite"),
     ('samples = 100000\n[tune.variables]\ndamping = [300.0, 6000.0]', "tune.samples",
      "beyond the search budget"),
 ])
