@@ -42,66 +42,93 @@ def _taylor(expr: ca.SX, eps: ca.SX):
     return [ca.substitute(e, eps, zero) for e in (expr, jac, hess)]
 
 
-def sensitivity_step(model: Model, n_z: int, outputs: list[int], method: str = "rk4"):
+def sensitivity_step(model: Model, n_z: int, outputs: list[int], method: str = "rk4", road: bool = False):
     """Functions ``step(s, u, w, p, D, h) -> s_next`` on the augmented state
     s = [x; vec(S); vec(T)] and ``out(s, u, w_grid, p, D) -> [y; vec(Jy);
-    vec(Hy)]`` for the output rows ``outputs``."""
-    nx, nz = model.x.numel(), n_z
+    vec(Hy)]`` for the output rows ``outputs``. ``road``: the disturbance
+    moves with z too, linearly (w + R ε, a road height): both take R (the
+    step's 3 n_w × n_z, the grid's n_w × n_z) after D."""
+    nx, nz, nw = model.x.numel(), n_z, model.w.numel()
     step = step_function(model, method)
     x = ca.SX.sym("x", nx)
     S = ca.SX.sym("S", nx, nz)
     T = ca.SX.sym("T", nx, nz * nz)
     u = ca.SX.sym("u", model.u.numel())
-    w = ca.SX.sym("w", 3 * model.w.numel())
-    wg = ca.SX.sym("wg", model.w.numel())
+    w = ca.SX.sym("w", 3 * nw)
+    wg = ca.SX.sym("wg", nw)
     p = ca.SX.sym("p", model.p.numel())
     D = ca.SX.sym("D", model.p.numel(), nz)
+    R, Rg = ca.SX.sym("R", 3 * nw, nz), ca.SX.sym("Rg", nw, nz)
     h = ca.SX.sym("h")
     eps = ca.SX.sym("eps", nz)
     quad = ca.kron(eps, eps)  # entry a·n_z + b = ε_a ε_b; T is symmetric in (a, b)
     x_eps = x + ca.mtimes(S, eps) + 0.5 * ca.mtimes(T, quad)
     p_eps = p + ca.mtimes(D, eps)
-    nxt = _taylor(step(x_eps, u, w, p_eps, h), eps)
+    w_eps, wg_eps = (w + ca.mtimes(R, eps), wg + ca.mtimes(Rg, eps)) if road else (w, wg)
+    nxt = _taylor(step(x_eps, u, w_eps, p_eps, h), eps)
     state = ca.vertcat(x, ca.vec(S), ca.vec(T))
-    fstep = ca.Function("sens_step", [state, u, w, p, D, h], [ca.vertcat(*[ca.vec(e) for e in nxt])],
-                        ["s", "u", "w", "p", "D", "h"], ["s_next"])
-    y = model.h(x_eps, u, wg, p_eps)[outputs]
+    extra, names = ([R], ["R"]) if road else ([], [])
+    fstep = ca.Function("sens_step", [state, u, w, p, D, *extra, h], [ca.vertcat(*[ca.vec(e) for e in nxt])],
+                        ["s", "u", "w", "p", "D", *names, "h"], ["s_next"])
+    y = model.h(x_eps, u, wg_eps, p_eps)[outputs]
     out = _taylor(y, eps)
-    fout = ca.Function("sens_out", [state, u, wg, p, D], [ca.vertcat(*[ca.vec(e) for e in out])],
-                       ["s", "u", "w", "p", "D"], ["y"])
+    extra = [Rg] if road else []
+    fout = ca.Function("sens_out", [state, u, wg, p, D, *extra], [ca.vertcat(*[ca.vec(e) for e in out])],
+                       ["s", "u", "w", "p", "D", *names], ["y"])
     return fstep, fout
 
 
 def sensitivity_rollout(model: Model, n_steps: int, n_z: int, outputs: list[int],
-                        method: str = "rk4") -> ca.Function:
+                        method: str = "rk4", road: bool = False) -> ca.Function:
     """``(x0, U, W, p, D, h) -> (Y, JY, HY)`` on the grid of ``n_steps`` steps.
 
     Same inputs as :func:`susopt.integrate.rollout` plus D (n_p × n_z, the
     parameter directions of the design variables). For the n_o output rows
     ``outputs``: Y is n_o × (N+1); JY is (n_o·n_z) × (N+1), row i + n_o a holds
     dy_i/dz_a; HY is (n_o·n_z²) × (N+1), row i + n_o (a + n_z b) holds
-    d²y_i/(dz_a dz_b). The initial state does not depend on z.
+    d²y_i/(dz_a dz_b). The initial state does not depend on z. ``road``: two
+    more inputs after h, the road directions RW (3 n_w × n_z N, step k's
+    dW/dz in columns k n_z .. k n_z + n_z − 1) and RG (n_w × n_z (N+1), the
+    same on the grid), for a disturbance linear in z.
     """
     n, nz, no = int(n_steps), n_z, len(outputs)
     nx, nu, nw, npar = model.x.numel(), model.u.numel(), model.w.numel(), model.p.numel()
-    fstep, fout = sensitivity_step(model, nz, outputs, method)
+    fstep, fout = sensitivity_step(model, nz, outputs, method, road)
     x0, p, h = ca.MX.sym("x0", nx), ca.MX.sym("p", npar), ca.MX.sym("h")
     D = ca.MX.sym("D", npar, nz)
     U, W = ca.MX.sym("U", nu, n), ca.MX.sym("W", 3 * nw, n)
+    RW, RG = ca.MX.sym("RW", 3 * nw, nz * n), ca.MX.sym("RG", nw, nz * (n + 1))
     s0 = ca.vertcat(x0, ca.MX.zeros(nx * nz + nx * nz * nz))
     S = fstep.mapaccum("sens_steps", n)(s0, U, W, ca.repmat(p, 1, n), ca.repmat(D, 1, n),
-                                         ca.repmat(h, 1, n))
+                                         *([RW] if road else []), ca.repmat(h, 1, n))
     S = ca.horzcat(s0, S)
     U_grid = ca.horzcat(U, U[:, n - 1]) if nu else ca.MX(0, n + 1)
     W_grid = ca.horzcat(W[:nw, :], W[2 * nw:, n - 1])
-    out = fout.map(n + 1)(S, U_grid, W_grid, ca.repmat(p, 1, n + 1), ca.repmat(D, 1, n + 1))
+    out = fout.map(n + 1)(S, U_grid, W_grid, ca.repmat(p, 1, n + 1), ca.repmat(D, 1, n + 1),
+                          *([RG] if road else []))
     Y, JY, HY = out[:no, :], out[no:no + no * nz, :], out[no + no * nz:, :]
-    return ca.Function(f"{model.kind}_{method}_sens{nz}_{'_'.join(map(str, outputs))}_{n}",
-                       [x0, U, W, p, D, h], [ca.densify(Y), ca.densify(JY), ca.densify(HY)],
-                       ["x0", "U", "W", "p", "D", "h"], ["Y", "JY", "HY"])
+    extra, names = ([RW, RG], ["RW", "RG"]) if road else ([], [])
+    return ca.Function(f"{model.kind}_{method}_sens{nz}{'_road' if road else ''}_{'_'.join(map(str, outputs))}_{n}",
+                       [x0, U, W, p, D, h, *extra], [ca.densify(Y), ca.densify(JY), ca.densify(HY)],
+                       ["x0", "U", "W", "p", "D", "h", *names], ["Y", "JY", "HY"])
 
 
 # -- the tuning NLP -------------------------------------------------------------
+
+ROAD = ("road.height",)
+"""Road keys that can be design variables: the sampled road input is linear in them."""
+
+
+def road_input(simulation, overrides: dict, params) -> np.ndarray:
+    """The rollout's disturbance W (3 n_w × N) of ``simulation`` on its road
+    with the keys ``overrides`` changed (e.g. ``{"height": 1.0}``)."""
+    import dataclasses
+
+    from .integrate import stage_samples, stage_times
+    excitation = dataclasses.replace(simulation.excitation, **overrides)
+    times = stage_times(simulation.t[:-1], simulation.dt).ravel()
+    return stage_samples(simulation.model.excitation_samples(excitation, times, simulation.model.param_dict(params)))
+
 
 def _roles(*forms) -> dict:
     """Metric key -> role of the registered metrics (:data:`susopt.metrics.REGISTRY`) of ``forms``."""
@@ -330,10 +357,11 @@ class TuningNLP:
         self.n_z, self.n_gamma = nz, npk
         self.n_v = nz + S * npk + self.worst
         npar = len(self._parameter_names())
-        idx = [self._parameter_names().index(n) for n in self.names]
+        self._road = [a for a, n in enumerate(self.names) if n in ROAD]  # road keys: the disturbance moves
+        self._cols = [a for a in range(nz) if a not in self._road]
+        self._idx = [self._parameter_names().index(self.names[a]) for a in self._cols]
         self.D = np.zeros((npar, nz))
-        self.D[idx, np.arange(nz)] = self.upper - self.lower
-        self._idx = idx
+        self.D[self._idx, self._cols] = (self.upper - self.lower)[self._cols]
 
         role = dict(PEAK, **RMS, settling_time="displacement")
         rows = {m: [model.output_index(o) for o in model.roles[role[m]]] for m in self.metrics if m in role}
@@ -459,6 +487,11 @@ class TuningNLP:
         self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
                                {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
 
+    @property
+    def _rollout(self) -> _CachedRollout:
+        """The (first) scenario's cached sensitivity rollout."""
+        return self._rollouts[0]
+
     def _variances(self, simulation, metric) -> ca.Function:
         """p -> variances of the outputs of a stationary metric on the
         simulation's ISO 8608 road (:func:`susopt.stationary.variance_function`)."""
@@ -482,11 +515,20 @@ class TuningNLP:
         scenario's simulation (default: the problem's)."""
         from .compile import compiled
         sim, model = sim or self.sim, self.model
-        sens = sensitivity_rollout(model, sim.n_steps, self.n_z, outputs, sim.method)
+        sens = sensitivity_rollout(model, sim.n_steps, self.n_z, outputs, sim.method, bool(self._road))
         sens = compiled(sens) if compile else sens
-        W = sim.disturbance(base)  # fixed: design variables do not move the road
-        return sens, [model.initial_state, np.zeros((model.u.numel(), sim.n_steps)), np.array(W), None,
-                      self.D, sim.dt], 3
+        inputs = [model.initial_state, np.zeros((model.u.numel(), sim.n_steps)), None, None, self.D, sim.dt]
+        if not self._road:
+            inputs[2] = np.array(sim.disturbance(base))  # fixed: the model parameters do not move the road
+            return sens, inputs, 3
+        (a,) = self._road  # road.height: the input is linear in it, W = height · W(height = 1)
+        unit = road_input(sim, {"height": 1.0}, base)
+        nw, nz, n = model.w.numel(), self.n_z, sim.n_steps
+        RW, RG = np.zeros((3 * nw, nz * n)), np.zeros((nw, nz * (n + 1)))
+        RW[:, a::nz] = (self.upper[a] - self.lower[a]) * unit
+        RG[:, a::nz] = (self.upper[a] - self.lower[a]) * np.hstack([unit[:nw], unit[2 * nw:, -1:]])
+        inputs[2] = self.lower[a] * unit
+        return sens, [*inputs, RW, RG], 3
 
     def _band_rows(self, ctx, p_z, D, ez, Ye, Yd, row, band):
         """Settling rows r = (y − final)/(band·A) along the grid, expanded in ε
@@ -525,7 +567,7 @@ class TuningNLP:
         p_bases = []
         for base in bases:
             p_base = self._parameter_vector(base)
-            p_base[self._idx] = self.lower
+            p_base[self._idx] = self.lower[self._cols]
             p_bases.append(p_base)
         w = np.array([weights.get(m, 0.0) for m in self.metrics])
         lbx, ubx, x0 = [0.0] * nz, [1.0] * nz, list(np.clip(z0, 0, 1))

@@ -40,6 +40,23 @@ def _widened(mask, widen: int):
     return np.convolve(mask, np.ones(2 * widen + 1), "same") > 0
 
 
+def _model_params(params: dict) -> dict:
+    """``params`` without the road keys (:data:`susopt.nlp.ROAD`)."""
+    return {k: v for k, v in params.items() if k not in _nlp.ROAD}
+
+
+def _on_road(simulation, overrides: dict):
+    """``simulation`` on its road with the keys ``overrides`` changed: a
+    shallow copy sharing the compiled rollout (building a Simulation costs
+    0.2 s, a run 1 ms), its disturbance cache emptied."""
+    import copy
+    import dataclasses
+    other = copy.copy(simulation)
+    other.excitation = dataclasses.replace(simulation.excitation, **overrides)
+    other._disturbance_cache = (None, None)
+    return other
+
+
 def _union(a: dict, b: dict) -> dict:
     return {k: a.get(k, False) | b.get(k, False) for k in {*a, *b}}
 
@@ -125,6 +142,9 @@ class Problem:
 
     def _run(self, simulation, params, full):
         import warnings
+        road = {k.split(".", 1)[1]: v for k, v in params.items() if k in _nlp.ROAD}
+        if road:  # a road key is a design variable
+            simulation, params = _on_road(simulation, road), _model_params(params)
         trajectory = simulation.run(params)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a candidate that never settles is ranked last
@@ -229,7 +249,7 @@ class Problem:
         period of the model over the box corners, so that two local peaks of
         the same sign hardly ever share a row (1 to 100 samples)."""
         corners = np.array(np.meshgrid(*[[0.0, 1.0]] * len(self.names))).reshape(len(self.names), -1).T
-        fastest = max(np.abs(self.model.eigenvalues(self.design(c)).imag).max() for c in corners)
+        fastest = max(np.abs(self.model.eigenvalues(_model_params(self.design(c))).imag).max() for c in corners)
         return int(np.clip(2 * np.pi / max(fastest, 1e-12) / self.sim.dt / 2.5, 1, 100))
 
     def candidates(self) -> np.ndarray:

@@ -92,8 +92,9 @@ def section(config) -> Spec:
 
 
 def parse(table, config) -> Spec:
-    """Validate the ``[tune]`` table (a :class:`susopt.config.Table`) of ``config``."""
+    """Validate the ``[tune]`` table (a :class:`susopt.schema.Table`) of ``config``."""
     from . import control_tuning
+    from .schema import Table
     model = config.model
     metrics = _nlp.available(model)
     if any(str(k).startswith(control_tuning.PREFIX) for k in (table.data.get("variables") or {})):
@@ -101,8 +102,13 @@ def parse(table, config) -> Spec:
 
     def metric_key(tbl, key, name):
         from .metrics import STATIONARY
+        if name in _nlp.STATIONARY:
+            problem = _stationary_problem(config, name)
+            if problem:
+                raise tbl.error(key, problem)
+            return
         if name not in metrics:
-            raise tbl.error(key, f"unknown metric {name!r}{hint(name, metrics)}")
+            raise tbl.error(key, f"unknown metric {name!r}{hint(name, (*metrics, *_nlp.STATIONARY))}")
         if name == _nlp.SETTLING and len(model.roles["displacement"]) != 1:
             raise tbl.error(key, "settling_time can be tuned for a single primary displacement only")
         if name == _nlp.SETTLING and config.excitation.kind in STATIONARY:
@@ -124,12 +130,16 @@ def parse(table, config) -> Spec:
             raise table.error("objective", "needs at least one metric")
 
     sub = table.table("variables", required=True)
+    if isinstance(sub.data.get("road"), dict):  # road.height = [...] unquoted: a TOML dotted key
+        flat = {k: v for k, v in sub.data.items() if k != "road"}
+        sub = Table({**flat, **{f"road.{k}": v for k, v in sub.data["road"].items()}}, sub.file, sub.path)
     variables = {}
     for name in sub.data:
         if name.startswith(control_tuning.PREFIX):
             continue  # controller parameters: below
         if name.startswith("road."):
-            raise sub.error(name, ROAD_VARIABLES.get(name, f"unknown road key{hint(name, list(ROAD_VARIABLES))}"))
+            variables[name] = _road_variable(sub, config, name)
+            continue
         if name not in model.param_names:
             raise sub.error(name, f"unknown {model.kind} parameter{hint(name, model.param_names)}")
         bounds = sub.get(name, kind="list[float]")
@@ -143,13 +153,18 @@ def parse(table, config) -> Spec:
     controller, extra, controller_variables = control_tuning.parse_variables(sub, config)
     if not variables and not extra:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
-    _check_disturbance(sub, config, variables)
-    _check_box(sub, config, variables)
+    model_variables = {k: v for k, v in variables.items() if k in model.param_names}
+    _check_disturbance(sub, config, model_variables)
+    _check_box(sub, config, model_variables)
     variables.update(extra)
     aggregate = table.get("aggregate", "mean", "str", choices=AGGREGATES)
     scenarios = _scenarios(table, config, variables, metric_key)
     if scenarios and controller:
         raise table.error("scenarios", "scenarios are not supported with controller variables")
+    if any(k in _nlp.ROAD for k in variables) and (scenarios or _nlp.SETTLING in objective or
+                                                    _nlp.SETTLING in table.data.get("constraints", {})):
+        raise table.error("variables", "a road key as a design variable cannot be combined with scenarios "
+                          "or settling time (the settling band scales with the road height)")
     if scenarios and any(m == _nlp.SETTLING for m in (*objective, *table.data.get("constraints", {}))):
         raise table.error("scenarios", "settling_time cannot be tuned over scenarios (its lobe-by-lobe "
                           "search is per response); use peak or RMS metrics")
@@ -165,7 +180,7 @@ def parse(table, config) -> Spec:
         if scenarios:
             raise table.error("pareto", "a Pareto front over scenarios is not supported; tune one scenario")
         sub = table.table("pareto")
-        metric = sub.get("metric", kind="str", choices=metrics)
+        metric = sub.get("metric", kind="str")
         if metric in objective:
             raise sub.error("metric", f"{metric} is already in the objective; a front needs a second metric")
         metric_key(sub, "metric", metric)
@@ -189,15 +204,51 @@ def parse(table, config) -> Spec:
                 evaluations, scenarios, aggregate)
 
 
+def _stationary_problem(config, name: str) -> str | None:
+    """Why the stationary metric ``name`` cannot be tuned on ``config``
+    (needs an ISO 8608 road and a linear model with the metric's role), or None."""
+    if config.excitation.kind != "iso8608":
+        return (f"{name} is a stationary random-road metric: it needs [road] kind = \"iso8608\" "
+                f"(the road is {config.excitation.kind!r})")
+    from . import stationary
+    try:
+        if name not in stationary.available(config.model, config.params):
+            return f"{name} is not defined for the {config.model.kind} model (no output of its role)"
+        stationary.variance_function(config.model, config.excitation, [name])
+    except stationary.StationaryError as exc:
+        return str(exc)
+    return None
+
+
 ROAD_VARIABLES = {
-    "road.height": "road keys cannot be tune variables yet: the NLP holds the sampled road input fixed; "
-                   "sweep it ([sweep.variables]) or tune over [[tune.scenarios]] heights",
     "road.speed": "cannot be a tune variable: the sampled road input moves across the time grid with the "
                   "speed (no exact derivative on the grid); sweep it or use [[tune.scenarios]] speeds",
     "road.length": "cannot be a tune variable: the bump's start and end move across the time grid with the "
                    "length (no exact derivative on the grid); sweep it or use [[tune.scenarios]] lengths",
 }
-"""Why each road key is refused as a design variable."""
+"""Why these road keys are refused as design variables."""
+
+
+def _road_variable(sub, config, name: str) -> tuple:
+    """Bounds of a road key as a design variable (``road.height``: the sampled
+    road input is linear in it, so its derivatives are exact)."""
+    from . import roads
+    if name not in _nlp.ROAD:
+        raise sub.error(name, ROAD_VARIABLES.get(name, f"unknown road design variable"
+                                                      f"{hint(name, [*_nlp.ROAD, *ROAD_VARIABLES])}"))
+    kind = config.excitation.kind
+    if config.model.kind == "sdof" or kind not in roads.ROAD_SCHEMAS or "height" not in roads.ROAD_SCHEMAS[kind].names:
+        raise sub.error(name, f"the {kind!r} {'forcing' if config.model.kind == 'sdof' else 'road'} has no "
+                        "road height to vary")
+    bounds = sub.get(name, kind="list[float]")
+    if len(bounds) != 2 or not bounds[0] < bounds[1]:
+        raise sub.error(name, f"must be [lower, upper] with lower < upper, got {bounds!r}")
+    check = roads.ROAD_SCHEMAS[kind].key("height").check
+    for value in bounds:
+        problem = check(value) if check else None
+        if problem:
+            raise sub.error(name, f"bound {value!r}: {problem}")
+    return tuple(bounds)
 
 
 def _road_table(excitation) -> dict:
@@ -574,6 +625,8 @@ def _unit(config, name: str) -> str:
     from . import control_tuning
     if name.startswith(control_tuning.PREFIX):
         return control_tuning.unit(config, name)
+    if name in _nlp.ROAD:
+        return "m"
     return config.model.param(name).unit
 
 

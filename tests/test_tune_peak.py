@@ -23,7 +23,7 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if "tyre" in c else c for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if "tyre" in c or "short" in c else c for c in CASES])
 def test_peak_tune_converges_from_every_start(tmp_path, case):
     text, box, limits = CASES[case]
     path = tmp_path / "case.toml"
