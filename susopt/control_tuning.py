@@ -50,8 +50,8 @@ import casadi as ca
 import numpy as np
 
 from . import nlp as _nlp
-from .schema import hint
 from .problem import Problem
+from .schema import hint
 
 PREFIX = "controllers."
 """Prefix of a controller variable in ``[tune.variables]``."""
