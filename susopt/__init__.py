@@ -9,8 +9,8 @@ nothing until ``result.save(out)``::
     result.plot()            # name -> matplotlib Figure
     result.save("results/qc")
 
-``simulate``, ``validate``, ``frequency``, ``tune``, ``sweep``, ``control``
-and ``identify`` mirror the commands of the same names. Importing susopt is
+``simulate``, ``validate``, ``frequency``, ``tune``, ``sweep``, ``control``,
+``identify`` and ``export`` mirror the commands of the same names. Importing susopt is
 cheap: the modules behind these names (and pandas, SciPy, matplotlib) load
 on first use, and no matplotlib backend is ever selected here.
 """
@@ -30,6 +30,7 @@ _LAZY = {
     "sweep": ("sweeps", "sweep"),
     "control": ("controllers", "control"),
     "identify": ("identification", "identify"),
+    "export": ("controllers.ccode", "export"),
     # building blocks
     "load": ("config", "load"),
     "Config": ("config", "Config"),
