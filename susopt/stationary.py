@@ -18,7 +18,9 @@ treated exactly (no Padé approximation): the front/rear cross covariance is
 e^{Aτ} X with A X + X Aᵀ + B_f B_rᵀ = 0, and E[x̃ d] = A⁻¹(e^{Aτ} − I) B_f.
 Left and right tracks are independent or identical as the road says
 (``tracks = "independent" | "identical"``). The weighted metrics append the
-ISO 2631-1 Wk filter's states (:func:`susopt.comfort.with_weighting`).
+ISO 2631-1 Wk filter's states (:func:`susopt.comfort.with_weighting`), or
+for small undelayed models (the quarter car) use the filter's partial
+fractions on the plain covariance (:func:`_weighted_variance`).
 
 Metrics (``KEYS``; the worst output of the role, like the time-domain ones):
 
@@ -40,9 +42,10 @@ Public interface:
   no stationary response, i.e. A is not asymptotically stable),
 - :func:`variance_function` ``(model, road, keys, speed_input=False) -> casadi.Function``
   ``p [, speed] -> one column of variances per key`` (one entry per output of
-  the role, in role order; the metric is sqrt of the largest), exact
-  derivatives for IPOPT,
+  the role, in role order; the metric is sqrt of the largest; +inf for a
+  tyre load ratio with tyre damping > 0), exact derivatives for IPOPT,
 - :func:`intensity` ``(road, speed=None, roughness=None)``: W (m²/s),
+- :func:`check` ``(model, road, keys)`` (raises) and :func:`is_linear` ``(model)``,
 - :class:`StationaryError` (a ValueError with a one-line message: nonlinear
   model, non-ISO road, waviness ≠ 2, unknown key, tyre damping with the tyre
   load ratio, a model without the role).
@@ -111,6 +114,10 @@ batches and through CasADi's sparse QR (MX) in :func:`variance_function`."""
 
 CHUNK = 2048
 """Designs per call of the compiled batch function."""
+
+COMPILE_MIN = 256
+"""Batches of at least this many designs run compiled (the CasADi VM below: no
+compile for single designs; the VM is about 25 times slower per design)."""
 
 
 class StationaryError(ValueError):
@@ -469,7 +476,8 @@ class _Plan:
             for (_, rows, fractions), parts in zip(self.groups, self.parts):
                 A, L, C, E = parts(p)
                 var, P, ok, feed, static = _covariance(ops, A, L, C, E, tau, self.front, self.rear)
-                variances.append(var)
+                white = ca.sum2(feed * feed) > 0          # the white road velocity itself: infinite
+                variances.append(ca.if_else(white, np.inf * ca.DM.ones(var.shape), var))
                 extra += [_weighted_variance(A, P, C[rows.index(n), :]) for n in fractions]
                 stable = ca.logic_and(stable, ok)
                 checks += [ca.vec(feed), ca.vec(static)]
@@ -585,13 +593,14 @@ def batch(model: Model, road: Iso8608, keys: Sequence[str], P, speed=None, rough
 
 
 def _run_compiled(plan: _Plan, P, speed, roughness):
-    """Outputs of ``plan.function()`` for every design (columns): below ``CHUNK``
-    designs its map in the CasADi VM, else its compiled map of ``CHUNK``
-    designs (built once per plan; the last chunk padded with repeated designs)."""
+    """Outputs of ``plan.function()`` for every design (columns): below
+    ``COMPILE_MIN`` designs its map in the CasADi VM, else its compiled map of
+    ``CHUNK`` designs (built once per plan; the last chunk padded with
+    repeated designs)."""
     from .compile import Evaluator, compiled
 
     f, N = plan.function(), P.shape[0]
-    if N < CHUNK:
+    if N < COMPILE_MIN:
         mapped = f.map(N)
     else:
         if plan.compiled is None:
@@ -631,8 +640,9 @@ def variance_function(model: Model, road: Iso8608, keys: Sequence[str], speed_in
     largest), exact and differentiable (Lyapunov and exponential in the
     graph; NaN where A is not asymptotically stable). ``speed`` (m/s) is an
     input with ``speed_input``, else the road's. The exponential's scaling is
-    fixed from the default parameters with ``SQUARING_MARGIN``. The tyre load
-    ratio needs tire_damping = 0 (its variance is infinite otherwise)."""
+    fixed from the default parameters with ``SQUARING_MARGIN``. A tyre load
+    ratio whose tyre has damping > 0 has the variance +inf (exact: the white
+    road velocity reaches the tyre force directly)."""
     plan = _plan(model, road, keys)
     P0 = model.param_vector()[None, :]
     f = plan.function(plan.squarings(P0, np.array([road.speed]), SQUARING_MARGIN))

@@ -185,6 +185,8 @@ def test_tyre_damping_refuses_only_the_tyre_load_ratio():
     assert np.isfinite(stationary.metrics(model, params, ROAD)["stationary_rms_acceleration"])
     with pytest.raises(stationary.StationaryError, match="tire_damping > 0"):
         stationary.metrics(model, params, ROAD, ["stationary_rms_tire_load_ratio"])
+    f = stationary.variance_function(model, ROAD, ["stationary_rms_tire_load_ratio"])
+    assert np.isposinf(float(f(model.param_vector(params))))
 
 
 def test_marked_nonlinear_models_are_refused():
