@@ -23,6 +23,11 @@ STATIONARY = ("iso8608",)
 """Excitations without a settling time (stationary random roads)."""
 
 
+def keys_of(form: str) -> tuple[str, ...]:
+    """The registered metric keys of one ``form``."""
+    return tuple(k for k, m in REGISTRY.items() if m.form == form)
+
+
 def peak(y, axis=-1):
     """max over the samples of abs(y)."""
     return np.max(np.abs(y), axis=axis)
@@ -90,7 +95,10 @@ class Metric:
       applied to the rollout, then the mean square);
     - ``settling``: time from the onset to the last band crossing (NLP: the
       crossing instant on its lobe);
-    - ``overshoot``: step overshoot in % (reported, not tunable).
+    - ``overshoot``: step overshoot in % (reported, not tunable);
+    - ``stationary``: RMS of the stationary response to an ISO 8608 road,
+      from the Lyapunov equation of the linear model (:mod:`susopt.stationary`;
+      no trajectory: not in :func:`summary`).
     """
 
     name: str
@@ -100,7 +108,7 @@ class Metric:
     doc: str
 
 
-FORMS = ("peak", "rms", "weighted_rms", "settling", "overshoot")
+FORMS = ("peak", "rms", "weighted_rms", "settling", "overshoot", "stationary")
 
 REGISTRY: dict[str, Metric] = {}
 """Metric key -> :class:`Metric`, in report order."""
@@ -134,6 +142,18 @@ for _args in (
     ("max_tire_load_ratio", "tire_load_ratio", "–", "peak",
      "max abs(dynamic tyre force) / static wheel load, over all wheels (> 1: the wheel would lift off)"),
     ("max_force", "force", "N", "peak", "closed loops: max abs(actuator force), over all actuators"),
+    ("stationary_rms_acceleration", "acceleration", "m/s²", "stationary",
+     "stationary RMS body acceleration on the ISO 8608 road (Lyapunov equation, white road velocity)"),
+    ("stationary_rms_weighted_acceleration", "acceleration", "m/s²", "stationary",
+     "stationary RMS of the ISO 2631-1 Wk-weighted body acceleration (filter states appended)"),
+    ("stationary_rms_suspension_travel", "travel", "m", "stationary",
+     "stationary RMS suspension travel, worst corner"),
+    ("stationary_rms_tire_load_ratio", "tire_load_ratio", "–", "stationary",
+     "stationary RMS dynamic tyre force / static wheel load, worst wheel"),
+    ("seat_stationary_rms_acceleration", "seat_acceleration", "m/s²", "stationary",
+     "stationary RMS seat acceleration"),
+    ("seat_stationary_rms_weighted_acceleration", "seat_acceleration", "m/s²", "stationary",
+     "stationary RMS of the Wk-weighted seat acceleration"),
 ):
     register(*_args)
 
@@ -148,10 +168,11 @@ def available(model, excitation_kind: str) -> list[str]:
     """The metric keys :func:`summary` reports for ``model`` under an
     excitation of ``excitation_kind``: ``overshoot`` for steps only,
     ``settling_time`` for all but stationary random roads, and only the
-    metrics whose role the model has."""
+    metrics whose role the model has (the ``stationary`` ones come from
+    :func:`susopt.stationary.report`, not from a trajectory)."""
     keys = []
     for key, metric in REGISTRY.items():
-        if metric.role not in model.roles:
+        if metric.role not in model.roles or metric.form == "stationary":
             continue
         if (metric.form == "overshoot" and excitation_kind != "step") or (
                 metric.form == "settling" and excitation_kind in STATIONARY):

@@ -147,9 +147,7 @@ LOBE_MARGIN = 0.05
 """Settling-time objective: the lobe carrying the last band crossing stays
 outside the band by this fraction of the band (its crossing time has an
 infinite slope where the lobe vanishes); the earlier lobe is tried instead."""
-STATIONARY = ("stationary_rms_acceleration", "stationary_rms_weighted_acceleration",
-              "stationary_rms_suspension_travel", "stationary_rms_tire_load_ratio",
-              "seat_stationary_rms_acceleration", "seat_stationary_rms_weighted_acceleration")
+STATIONARY = _metrics.keys_of("stationary")
 """Stationary random-road metrics (:mod:`susopt.stationary`): sqrt of the
 largest output variance from the Lyapunov equation, exact derivatives by AD."""
 METRICS = tuple(PEAK) + tuple(RMS) + (SETTLING,)

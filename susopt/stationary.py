@@ -67,14 +67,13 @@ import casadi as ca
 import numpy as np
 
 from .comfort import wk_state_space, with_weighting
+from .metrics import REGISTRY, keys_of
 from .models.base import Model
 from .models.half_car import wheelbase_delay
 from .roads import ISO8608_N0, Iso8608
 
-KEYS = ("stationary_rms_acceleration", "stationary_rms_weighted_acceleration",
-        "stationary_rms_suspension_travel", "stationary_rms_tire_load_ratio",
-        "seat_stationary_rms_acceleration", "seat_stationary_rms_weighted_acceleration")
-"""Stationary metric keys, in report order."""
+KEYS = keys_of("stationary")
+"""Stationary metric keys, in report order (registered in :mod:`susopt.metrics`)."""
 
 ROLE = {"stationary_rms_acceleration": ("acceleration", False),
         "stationary_rms_weighted_acceleration": ("acceleration", True),
@@ -84,9 +83,7 @@ ROLE = {"stationary_rms_acceleration": ("acceleration", False),
         "seat_stationary_rms_weighted_acceleration": ("seat_acceleration", True)}
 """Key -> (model role of its outputs, Wk-weighted)."""
 
-UNITS = {"stationary_rms_acceleration": "m/s²", "stationary_rms_weighted_acceleration": "m/s²",
-         "stationary_rms_suspension_travel": "m", "stationary_rms_tire_load_ratio": "–",
-         "seat_stationary_rms_acceleration": "m/s²", "seat_stationary_rms_weighted_acceleration": "m/s²"}
+UNITS = {key: REGISTRY[key].unit for key in KEYS}
 
 
 @dataclass(frozen=True)
