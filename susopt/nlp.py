@@ -308,11 +308,14 @@ class TuningNLP:
       for every grid sample k and every output of the metric's role, so
       min γ_j is the peak exactly (kinks where two local peaks are equal
       included; |y| is not smooth at y = 0 only, where no row binds); a
-      limit is an upper bound on γ_j. Every sample has its own row (sparse:
-      n_z + 1 entries), so the NLP is smooth; a solve switches the rows of
-      samples far from the response's peaks off by an infinite bound (the
-      ``active`` set, grown by the caller until the re-simulated peaks lie
-      in it: then the solution is that of the full problem);
+      limit is an upper bound on γ_j. Each sample has its own row (sparse:
+      n_z + 1 entries), so the NLP is smooth. Rows exist for the samples of
+      ``fine`` (output name -> mask; every sample when absent), the
+      candidates near the start designs' peaks; a solve switches rows off
+      by an infinite bound outside its ``active`` set, which the caller
+      grows (rebuilding the NLP when it leaves the rows, :meth:`covers`)
+      until the re-simulated peaks lie in it: then the solution is that of
+      the full problem;
     - RMS metrics: sqrt(mean_k y_k²)/s_j, a smooth row (limit: its upper
       bound); for the Wk-weighted ones y is the weighted output, filtered in
       :class:`_CachedRollout`;
@@ -384,7 +387,7 @@ class TuningNLP:
         I = ca.DM.eye(no)
         f, g = 0, []
         L = max(1, int(window))
-        fine = fine or {}
+        fines = list(fine) if isinstance(fine, (list, tuple)) else [fine or {}] * S  # one dict per scenario
         self.window, self._rows, self._layout = L, {}, []
         symbols, data, self._rollouts = [], [], []
         for c, (sim, base_c) in enumerate(cases):
@@ -407,9 +410,11 @@ class TuningNLP:
                     self._layout.append(("stationary", c, m, var.numel()))
                 else:
                     for r in rows[m]:  # one row per sample: smooth, exact; solve() switches rows off by bounds
-                        g.append(ca.fabs(Ye[pos[r], :].T) / scale[m] - gam)
-                        self._rows.setdefault(m, []).append(model.output_names[r])
-                        self._layout.append(("peak", c, m, model.output_names[r]))
+                        name = model.output_names[r]
+                        index = np.flatnonzero(fines[c][name]) if name in fines[c] else np.arange(M)
+                        g.append(ca.fabs(Ye[pos[r], index.tolist()].T) / scale[m] - gam)
+                        self._rows.setdefault(m, []).append(name)
+                        self._layout.append(("peak", c, m, (name, index)))
                 J += weight[self.metrics.index(m)] * gam
             for m in self.rms:
                 y = Ye[[(wpos if m in WEIGHTED else pos)[r] for r in rows[m]], :]
@@ -439,7 +444,7 @@ class TuningNLP:
                     side * (rK - rK1) + 1 - valid) - simulation.excitation.onset
                 J += weight[self.metrics.index(SETTLING)] * cross / scale[SETTLING]
                 after = k > s_first
-                mask = fine.get(SETTLING, np.zeros(M, bool))
+                mask = fines[0].get(SETTLING, np.zeros(M, bool))
                 groups = _groups(mask, L)
                 band_rows, self._band_last = _extrema(ca.fabs(r_d) - 1e6 * (1 - after), ca.fabs(r_e), groups)
                 g += [band_rows, s_sign * ca.dot(top, r_e) / ca.sum1(top) - 1,
@@ -486,6 +491,18 @@ class TuningNLP:
         # without settling time: start close to the start point (a start on a bound stays in its basin)
         self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
                                {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
+
+    def covers(self, active) -> bool:
+        """Whether every sample of the ``active`` masks (one dict per scenario,
+        or one dict) has an epigraph row in this NLP."""
+        active = list(active) if isinstance(active, (list, tuple)) else [active]
+        for kind, c, m, item in self._layout:
+            if kind == "peak" and active[c] is not None and item[0] in active[c]:
+                rows = np.zeros(self.n_samples, bool)
+                rows[item[1]] = True
+                if (active[c][item[0]] & ~rows).any():
+                    return False
+        return True
 
     @property
     def _rollout(self) -> _CachedRollout:
@@ -584,9 +601,10 @@ class TuningNLP:
         extra = [0.0] * 6
         for kind, c, m, item in self._layout:
             if kind == "peak":
-                on = np.ones(M, bool) if active[c] is None or item not in active[c] else active[c][item]
-                lbg += [-np.inf] * M
-                ubg += list(np.where(on, 0.0, np.inf))
+                name, index = item
+                on = np.ones(M, bool) if active[c] is None or name not in active[c] else active[c][name]
+                lbg += [-np.inf] * index.size
+                ubg += list(np.where(on[index], 0.0, np.inf))
             elif kind == "stationary":
                 lbg += [-np.inf] * item
                 ubg += [0.0] * item

@@ -205,8 +205,9 @@ class Problem:
 
     def set_fine(self, trajectories, level: float = 0.5, widen: int = 10):
         """Samples that matter first, from the start designs' responses: for
-        peak metrics, the initial active set of the epigraph rows
-        (:meth:`peak_samples`); for settling time, the samples that get a band
+        peak metrics, the samples that get epigraph rows in the NLP
+        (:meth:`peak_samples`; grown when a solve's active set leaves them);
+        for settling time, the samples that get a band
         row of their own: those between ``level`` and 1/``level`` times the
         band after the onset (lobes near the band edge), widened by ``widen``
         samples; elsewhere one band row covers several samples (exact too,
@@ -242,6 +243,9 @@ class Problem:
         return any(not mask[np.argmax(np.abs(trajectory.output(k)))] for k, mask in active.items())
 
     def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
+        if not self.nlp.covers(active):  # rows for the grown active set: rebuild (rare)
+            self.fine.update(_union({k: v for k, v in self.fine.items() if k != _nlp.SETTLING}, active))
+            self._nlp = None
         return self.nlp.solve(z, self.params, weights, limits, metrics, settle, active)
 
     def _window(self) -> int:
@@ -403,6 +407,9 @@ class ScenarioProblem(Problem):
 
     def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
         names = [c.name for c in self.cases]
+        if not self.nlp.covers([active[n] for n in names]):  # rows for the grown active set: rebuild (rare)
+            self.fine = {n: _union(self.fine[n], active[n]) for n in names}
+            self._nlp = None
         bases = self.case_params(self.params)
         return self.nlp.solve(z, [bases[n] for n in names], weights, [self.case_limits(limits)[n] for n in names],
                               [metrics[n] for n in names], settle, [active[n] for n in names], self.omega)
@@ -413,6 +420,7 @@ class ScenarioProblem(Problem):
             bases = self.case_params(self.params)
             cases = [(self.sims[c.name], bases[c.name]) for c in self.cases]
             self._nlp = _nlp.TuningNLP(cases[0][0], cases[0][1], self.names, self.lower, self.upper, self.metrics,
-                                       self.scales, self.band, window=self._window(), fine={},
-                                       scenarios=cases, aggregate=self.spec.aggregate)
+                                       self.scales, self.band, window=self._window(),
+                                       fine=[self.fine[c.name] for c in self.cases], scenarios=cases,
+                                       aggregate=self.spec.aggregate)
         return self._nlp
