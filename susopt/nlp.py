@@ -485,7 +485,7 @@ class TuningNLP:
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
                 "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 5, "ipopt.bound_relax_factor": 0.0,
                 "ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 200, "calc_lam_p": False,
-                "no_nlp_grad": True, "error_on_fail": False, **custom}
+                "no_nlp_grad": True, "error_on_fail": False, "show_eval_warnings": False, **custom}
         opts.update(ipopt or {})
         self.solver = ca.nlpsol("tune", "ipopt", {"x": v, "p": P, "f": fx, "g": gx}, opts)
         # without settling time: start close to the start point (a start on a bound stays in its basin)

@@ -179,7 +179,7 @@ class Problem:
         return (excess > FEASIBILITY, excess if excess > FEASIBILITY else value)
 
     def set_scales(self, baseline, candidates):
-        """Each metric's scale: its baseline value (the DESIGN.md weighting);
+        """Each metric's scale: its baseline value (weights are unit-free);
         for a single objective term or a constraint-only metric whose baseline
         is 0 or undefined, the median over the candidates (conditioning only)."""
         self.scales = {}

@@ -1,24 +1,25 @@
 """``susopt tune``: design of model parameters (stiffness, damping, …) with IPOPT.
 
-The ``[tune]`` table (DESIGN.md) names the objective (one metric, or a
+The ``[tune]`` table (docs/tune.md) names the objective (one metric, or a
 weighted sum whose terms are each divided by their baseline value), the design
-variables with their bounds, upper limits on metrics and optionally a Pareto
-front. :func:`tune` runs the global search:
+variables with their bounds, upper limits on metrics, optionally a Pareto
+front and design scenarios. :func:`tune` runs the global search:
 
 1. the baseline (the config's parameters) is simulated and measured;
 2. ``samples`` candidate designs (a coarse grid, or a Latin hypercube beyond
    three variables) are simulated with the compiled rollout and ranked with
    the plain metric functions (feasible first, then by objective);
-3. IPOPT (:class:`susopt.problem.Problem` on :class:`susopt.nlp.TuningNLP`, built once) runs from the best
-   ``starts`` distinct candidates; a settling-time objective is solved lobe by
-   lobe (see :func:`susopt.problem._lobe`) until the last band crossing stops moving to an
-   earlier lobe;
+3. IPOPT (:class:`susopt.problem.Problem` on :class:`susopt.nlp.TuningNLP`,
+   built once) runs from the best ``starts`` distinct candidates; a
+   settling-time objective is solved lobe by lobe (see
+   :func:`susopt.problem._lobe`) until the last band crossing stops moving to
+   an earlier lobe;
 4. every result is re-simulated with :meth:`Simulation.run` and measured with
    :meth:`Trajectory.metrics`: only those numbers are reported and compared.
 
 ``result.json`` holds the status, the tuned variables, baseline and tuned
-metrics, objective values, solver statistics and the constraints with their
-limits and achieved values.
+metrics, objective values, solver statistics, the constraints with their
+limits and achieved values, the scenarios and a ``units`` map.
 """
 
 from __future__ import annotations
@@ -50,6 +51,8 @@ class Spec:
     (:mod:`susopt.control_tuning`): ``controller`` names the controller whose
     parameters ``controller_variables`` (full name -> Variable) are tuned;
     ``max_evaluations`` bounds its derivative-free outer loop per start.
+    ``scenarios``: :class:`Scenario` entries (empty: the config's one case),
+    their objectives combined by ``aggregate`` ("worst" or "mean").
     """
 
     objective: dict

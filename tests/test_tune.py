@@ -24,7 +24,8 @@ from susopt.nlp import sensitivity_rollout
 BOX = {"spring_stiffness": [10000.0, 60000.0], "damping": [300.0, 6000.0]}
 SECOND = {"sprung_mass": 400.0, "unsprung_mass": 40.0, "spring_stiffness": 20000.0,
           "tire_stiffness": 210000.0}
-"""Second parameter set: the Hindawi SV 2021 quarter car (REFERENCES.md §4.3)."""
+"""Second parameter set: a heavier body on a lighter wheel, the quarter car of an optimal
+skyhook/groundhook study (Shock and Vibration, 2021, article 8084343, Table 1)."""
 SECOND_BOX = {"spring_stiffness": [15000.0, 60000.0], "damping": [500.0, 5000.0]}
 
 
