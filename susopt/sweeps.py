@@ -1,7 +1,7 @@
 """``susopt sweep``: vectorised sensitivity sweeps, streamed to CSV, resumable.
 
 The [sweep] table of a config names a sampling plan (``susopt.sampling``), the
-swept model parameters and the DESIGN.md metrics to record. The sweep
+swept model parameters and the metrics (docs/metrics.md) to record. The sweep
 
 1. evaluates the designs in batches with one compiled kernel
    (:class:`susopt.batch.Kernel`):
@@ -55,6 +55,16 @@ from .batch import LANE_BUDGET, MAX_LANES, Contexts, Kernel
 from .sampling import (METHODS, Grid, LatinHypercube, OneAtATime, Plan, SobolPlan, Variable,
                        sobol_indices)
 
+
+def read_csv(path, **options) -> pd.DataFrame:
+    """``pd.read_csv`` that returns the floats exactly as written: pandas 2
+    parses them with its 'high' precision (last digit may differ), pandas 3
+    round-trips by default and deprecates the option."""
+    if int(pd.__version__.split(".")[0]) < 3:
+        options["float_precision"] = "round_trip"
+    return pd.read_csv(path, **options)
+
+
 # -- config ---------------------------------------------------------------------------------
 @dataclass
 class SweepSpec:
@@ -104,7 +114,7 @@ def section(config) -> SweepSpec:
 
 
 def parse(table: Table, config) -> SweepSpec:
-    """Validate the [sweep] table (see README: method, metrics, variables,
+    """Validate the [sweep] table (docs/configuration.md: method, metrics, variables,
     chunk, samples, seed, best, sensitivity_step)."""
     model = config.model
     method = table.get("method", "grid", "str", choices=METHODS)
@@ -295,7 +305,7 @@ class Sweep:
         return np.vstack(results)[:n]
 
     def _metrics(self, series, final, amplitude) -> np.ndarray:
-        """DESIGN.md metrics of one lane group (``susopt.metrics.evaluate``)."""
+        """Metrics of one lane group (``susopt.metrics.evaluate``)."""
         values = _metrics.evaluate(self.spec.metrics, {r: np.stack(ys) for r, ys in series.items()},
                                    self.t, final.T, amplitude.T, self.config.excitation.onset,
                                    self.config.band)
@@ -334,7 +344,7 @@ class SweepResult:
 
     @property
     def frame(self) -> pd.DataFrame:
-        return pd.read_csv(self.out / "sweep.csv", float_precision="round_trip")
+        return read_csv(self.out / "sweep.csv")
 
 
 class Progress:
@@ -567,7 +577,7 @@ def _analyse(path: Path, spec: SweepSpec, points: int, block: int = 100_000):
     metric."""
     keep, grid_axes = _plot_rows(spec, points)
     best, best_value, parts, sobol, start = {}, np.inf, [], [], 0
-    for frame in pd.read_csv(path, chunksize=block, float_precision="round_trip"):
+    for frame in read_csv(path, chunksize=block):
         column = frame[spec.best].to_numpy()
         if np.isfinite(column).any() and np.nanmin(column) < best_value:
             i = int(np.nanargmin(column))
