@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from . import metrics as _metrics
+from . import stationary as _stationary
 from .integrate import step_function
 from .models.base import Model
 
@@ -147,9 +148,7 @@ LOBE_MARGIN = 0.05
 """Settling-time objective: the lobe carrying the last band crossing stays
 outside the band by this fraction of the band (its crossing time has an
 infinite slope where the lobe vanishes); the earlier lobe is tried instead."""
-STATIONARY = ("stationary_rms_acceleration", "stationary_rms_weighted_acceleration",
-              "stationary_rms_suspension_travel", "stationary_rms_tire_load_ratio",
-              "seat_stationary_rms_acceleration", "seat_stationary_rms_weighted_acceleration")
+STATIONARY = _stationary.KEYS
 """Stationary random-road metrics (:mod:`susopt.stationary`): sqrt of the
 largest output variance from the Lyapunov equation, exact derivatives by AD."""
 METRICS = tuple(PEAK) + tuple(RMS) + (SETTLING,)
@@ -512,8 +511,7 @@ class TuningNLP:
     def _variances(self, simulation, metric) -> ca.Function:
         """p -> variances of the outputs of a stationary metric on the
         simulation's ISO 8608 road (:func:`susopt.stationary.variance_function`)."""
-        from .stationary import variance_function
-        return variance_function(self.model, simulation.excitation, [metric])
+        return _stationary.variance_function(self.model, simulation.excitation, [metric])
 
     def _parameter_names(self) -> tuple[str, ...]:
         """Names of the parameter vector the sensitivity rollout takes; its

@@ -633,12 +633,18 @@ def _unit(config, name: str) -> str:
     return config.model.param(name).unit
 
 
+def _metric_unit(name: str) -> str:
+    """Unit of a metric: the registry's, or a stationary metric's."""
+    from .stationary import UNITS
+    return _metrics.unit(name) or UNITS.get(name, "")
+
+
 def _units(config, spec, variables, metrics) -> dict:
     """The ``units`` map of result.json: design variables, metrics, the
     objective (the metric's unit for a single term, else unit-free) and times."""
     units = {k: _unit(config, k) for k in variables}
-    units.update({m: _metrics.unit(m) for m in metrics})
-    units["objective"] = _metrics.unit(next(iter(spec.objective))) if len(spec.objective) == 1 else "–"
+    units.update({m: _metric_unit(m) for m in metrics})
+    units["objective"] = _metric_unit(next(iter(spec.objective))) if len(spec.objective) == 1 else "–"
     units.update(wall_time="s", search_time="s", limit="unit of its metric", value="unit of its metric")
     return units
 
@@ -796,7 +802,7 @@ def pareto_figure(result):
     x = [p[metric] for p in front]
     if len(objective) == 1:
         (name,) = objective
-        y, label = [p[name] for p in front], f"{pretty(name)} [{_metrics.unit(name)}]"
+        y, label = [p[name] for p in front], f"{pretty(name)} [{_metric_unit(name)}]"
         base, tuned = result.baseline[name], result.tuned[name]
     else:
         y, label = [p["objective"] for p in front], "objective: weighted sum of metric / baseline [–]"
@@ -806,7 +812,7 @@ def pareto_figure(result):
     ax.plot(result.tuned[metric], tuned, "*", color="tab:red", ms=13, label="tuned")
     if metric in options["limits"]:
         ax.axvline(options["limits"][metric], color="tab:red", ls=":", lw=1.2, label=f"limit: {pretty(metric)}")
-    ax.set_xlabel(f"{pretty(metric)} [{_metrics.unit(metric)}]")
+    ax.set_xlabel(f"{pretty(metric)} [{_metric_unit(metric)}]")
     ax.set_ylabel(label)
     ax.set_title(f"Pareto front: {label.split(' [')[0]} against {pretty(metric)}", fontsize=10)
     ax.grid(True, alpha=0.3)
