@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import susopt
-
-stationary = pytest.importorskip("susopt.stationary")
+from susopt import stationary
 
 BASE = open("configs/quarter_car.toml").read().split("[road]")[0]
 ROAD = '\n[road]\nkind = "iso8608"\nclass = "C"\nspeed = 20.0\n\n[simulation]\nt_end = 2.0\ndt = 0.001\n'
