@@ -40,6 +40,8 @@ COMMANDS = {
                                          "test vectors and the gcc command: main.c, osqp/, README.md"),
     "frequency": ("susopt.freqresp", "transmissibility of every output to the road and the actuators "
                                       "from the state space: frequency_response.csv/.png"),
+    "identify": ("susopt.identification", "estimate model parameters from a measured record: identified.json, "
+                                          "fit.csv, fit.png, params.toml"),
 }
 
 EPILOG = """\
@@ -84,10 +86,11 @@ def main(argv=None) -> int:
     from . import io
     try:
         from .config import load
-        config = load(args.config)
+        command = importlib.import_module(module)
+        config = getattr(command, "load_config", load)(args.config)  # a command may read its own config
         out = args.out if args.out is not None else Path("results") / config.stem
         with io.claim(out, f"susopt {args.command} {args.config}"):
-            return importlib.import_module(module).cli(config, out, args) or 0
+            return command.cli(config, out, args) or 0
     except ConfigError as exc:
         print(f"susopt: error: {exc}", file=sys.stderr)
         return 2
