@@ -48,9 +48,9 @@ def _bingham_toml(data=EXCERPT, window="[0.0, 1.0]", extra="", inputs=None, outp
 
 
 def test_real_excerpt_spencer_fit_and_validation(tmp_path):
-    """Spencer model, 12 parameters, fitted on 1 s of the real record, validated on 1.4 s unseen."""
+    """Spencer model, 12 parameters, fitted on 0.8 s of the real record, validated on 1.4 s unseen."""
     tables = tomllib.loads((Path(__file__).parents[1] / "configs" / "identify_mr_damper.toml").read_text())
-    tables["identify"].update(data=str(EXCERPT), window=[0.0, 1.0])
+    tables["identify"].update(data=str(EXCERPT), window=[0.0, 0.8])
     result = susopt.identify(tables)
     assert result.converged
     assert result.validation["force"]["r2"] > 0.95

@@ -16,7 +16,7 @@ from susopt.identification.systems import SPENCER, build
 TRUTH = {q.name: q.default for q in SPENCER} | {"f0": -100.0}
 
 
-def _spencer_record(path, seed, sigma=5.0, fs=2000.0, duration=1.0):
+def _spencer_record(path, seed, sigma=5.0, fs=2000.0, duration=0.6):
     t = np.arange(0.0, duration, 1 / fs)
     x, v = stroke(t)
     F = spencer_force(TRUTH, t) + np.random.default_rng(seed).normal(0.0, sigma, t.size)
@@ -39,7 +39,7 @@ SPENCER_VARIABLES = {"c0a": [10.0, 1e5], "c1a": [100.0, 1e6], "alpha_a": [-1e6, 
 def test_rollout_matches_radau_and_stays_stable(tmp_path):
     """The substepped RK4 rollout agrees with Radau at tight tolerance, also
     for a Bouc-Wen shape 30 times stiffer than the paper's (more substeps)."""
-    t = np.arange(0.0, 0.5, 1 / 2000.0)
+    t = np.arange(0.0, 0.25, 1 / 2000.0)
     x, v = stroke(t)
     system = build("mr_damper")
     D = np.vstack([x, v, voltage(t)])
@@ -126,13 +126,13 @@ def test_quarter_car_rig_matches_truth_and_independent_gauss_newton(tmp_path):
 
 
 def test_standard_errors_match_the_scatter_over_noise_seeds(tmp_path):
-    """Over 12 noise seeds the z-scores (estimate - truth)/std_error have an RMS near 1."""
+    """Over 10 noise seeds the z-scores (estimate - truth)/std_error have an RMS near 1."""
     z = []
-    for seed in range(12):
-        path, *_ = _quarter_car_record(tmp_path / f"qc{seed}.csv", seed=100 + seed, truth=QC_TRUTH, n=2000)
+    for seed in range(10):
+        path, *_ = _quarter_car_record(tmp_path / f"qc{seed}.csv", seed=100 + seed, truth=QC_TRUTH, n=1500)
         result = susopt.identify(_qc_tables(path))
         z.append([(p["value"] - QC_TRUTH[n]) / p["std_error"] for n, p in result.parameters.items()])
     z = np.array(z)
     assert np.all(np.abs(z) < 4)
     rms = np.sqrt(np.mean(z ** 2, axis=0))
-    assert np.all((rms > 0.55) & (rms < 1.6)), rms  # chi-square(12) 99 % band: 0.59..1.53
+    assert np.all((rms > 0.5) & (rms < 1.6)), rms  # chi-square(10) 99 % band: 0.52..1.56

@@ -100,6 +100,9 @@ _DAMPER = {"c0_a": ("N s/m", "viscous coefficient at 0 A"), "c0_b": ("N s/(m A)"
 
 
 def _build(name, values, table, context):
+    if values.get("params"):  # a damper identified by `susopt identify`: its params.toml
+        from ..identification.params import identified_damper
+        values = {**values, **{k: v for k, v in identified_damper(table).items() if k not in table}}
     damper = MRDamper(**{k: values[k] for k in _DAMPER})
     return MRSkyhook(name, values["dt"], sky_gain=values["sky_gain"], ground_gain=values["ground_gain"],
                      alpha=values["alpha"], eta=values["eta"], damper=damper,
@@ -114,6 +117,8 @@ register("mr_damper", "MR damper (Bingham model) driven by a hybrid sky/groundho
          Key("eta", "float", 190.0, "1/s", "rate of the coil current lag", check=positive),
          *(Key(k, "float", getattr(MRDamper, k), unit, doc, check=nonnegative if k.endswith("_a") else positive)
            for k, (unit, doc) in _DAMPER.items()),
+         Key("params", "str", None, doc="params.toml of `susopt identify`: its [damper] table sets the "
+             "damper keys and eta not given here"),
          REPLACES,
          tunable={"sky_gain": ("sky_gain", "N s/m"), "ground_gain": ("ground_gain", "N s/m"),
                   "alpha": ("alpha", "-")})

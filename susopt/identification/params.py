@@ -2,7 +2,7 @@
 
 The file holds the identified ``[model.params]`` (ready to paste into a
 config) and, for a damper, a ``[damper]`` table with the keys of
-:class:`susopt.control.MRDamper` (Bingham form: c0_a, c0_b, fc_a, fc_b,
+:class:`susopt.controllers.MRDamper` (Bingham form: c0_a, c0_b, fc_a, fc_b,
 v_ref, eta, i_max), which a controller reads with
 ``[controllers.<name>] kind = "mr_damper", params = "<path to params.toml>"``.
 For a ``bingham`` fit those are the identified values; for the Spencer model
@@ -68,11 +68,11 @@ def toml_text(result) -> str:
     return "\n".join(lines) + "\n"
 
 
-def identified_damper(table, config) -> dict:
+def identified_damper(table) -> dict:
     """Damper keys of the params.toml named by ``table``'s ``params`` key
-    (path relative to the config file), for :class:`susopt.control.MRDamper`."""
+    (path relative to the config file), for :class:`susopt.controllers.MRDamper`."""
     name = table.get("params", kind="str")
-    path = Path(config.path).parent / name
+    path = Path(table.file).parent / name
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)

@@ -26,7 +26,7 @@ extension as a rig load cell reads it):
 
       F = (c0_a + c0_b u) x' + (fc_a + fc_b u) tanh(x' / v_ref) + f0
 
-  (the names and meaning of :class:`susopt.control.MRDamper`, whose command is
+  (the names and meaning of :class:`susopt.controllers.MRDamper`, whose command is
   the coil input and whose force has the opposite sign: it acts on the body).
 
 Vehicle models (:mod:`susopt.models`) take the measured road displacement per
