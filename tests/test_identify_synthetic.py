@@ -136,3 +136,19 @@ def test_standard_errors_match_the_scatter_over_noise_seeds(tmp_path):
     assert np.all(np.abs(z) < 4)
     rms = np.sqrt(np.mean(z ** 2, axis=0))
     assert np.all((rms > 0.5) & (rms < 1.6)), rms  # chi-square(10) 99 % band: 0.52..1.56
+
+
+def test_multiple_shooting_reaches_the_single_shooting_estimate(tmp_path):
+    """From a poor start (damping 5x, stiffness 0.5x) the 8-segment multiple
+    shooting estimate, polished by single shooting, is the truth's neighbourhood
+    and equals single shooting's from a good start."""
+    path, *_ = _quarter_car_record(tmp_path / "qc.csv", seed=7, truth=QC_TRUTH, n=3000)
+    tables = _qc_tables(path)
+    single = susopt.identify(tables)
+    tables["model"]["params"] = {"spring_stiffness": 8000.0, "damping": 5000.0, "tire_stiffness": 100000.0}
+    tables["identify"]["segments"] = 8
+    multiple = susopt.identify(tables)
+    assert multiple.converged and "multiple shooting (8 segments)" in multiple.estimator["message"]
+    for name, est in multiple.parameters.items():
+        assert est["value"] == pytest.approx(single.parameters[name]["value"], rel=1e-6)
+        assert est["std_error"] == pytest.approx(single.parameters[name]["std_error"], rel=1e-4)

@@ -85,8 +85,7 @@ def poorly_identified(names, correlation, values, variables, std_error, null) ->
 
 def _frame_data(problem: Problem, theta, record):
     _, Y, _, _ = problem.simulate(theta)
-    sim = Y[problem.out_index]
-    return sim, problem.full.finite
+    return Y, problem.full.finite
 
 
 def identify(config) -> IdentifyResult:
@@ -127,8 +126,7 @@ def identify(config) -> IdentifyResult:
     fit_sim, finite = _frame_data(problem, theta, cfg.record)
     _, Y2, _ = problem.full.run(theta, problem.x0, sensitivities=False, substeps=2 * substeps)
     integration = {"substeps": substeps, "rms_change_with_twice_the_substeps":
-                   {c.name: float(np.sqrt(np.mean((Y2[i] - fit_sim[k]) ** 2)))
-                    for k, (c, i) in enumerate(zip(cfg.outputs, problem.out_index))}}
+                   {c.name: float(np.sqrt(np.mean((Y2[k] - fit_sim[k]) ** 2))) for k, c in enumerate(cfg.outputs)}}
     problem.full.substeps = substeps
     mask = cfg.record.mask
     fit = {}

@@ -43,12 +43,12 @@ class Problem:
         self.out_index = [system.output_names.index(c.name) for c in outputs]
         self.weights = np.array([c.weight for c in outputs])
         self.measured = np.vstack([record.outputs[c.name] for c in outputs])
-        self.full = Rollout(system, record.t, self.D)
+        self.full = Rollout(system, record.t, self.D, self.index, self.out_index)
         self.x0 = system.initial_state(self.D[:, 0], self.full.R[:, 0])
         n = record.t.size
         self.segments = max(1, min(int(segments), (n - 1) // 2))
         edges = np.linspace(0, n - 1, self.segments + 1).round().astype(int)
-        self.pieces = [(a, b, Rollout(system, record.t[a:b + 1], self.D[:, a:b + 1]))
+        self.pieces = [(a, b, Rollout(system, record.t[a:b + 1], self.D[:, a:b + 1], self.index, self.out_index))
                        for a, b in zip(edges[:-1], edges[1:])]
         self.nx = system.x.numel()
         self.n_shoot = self.nx * (self.segments - 1)
@@ -88,7 +88,7 @@ class Problem:
 
     # -- single shooting -----------------------------------------------------
     def simulate(self, theta, sensitivities=False):
-        """Outputs (all) on the record, and their sensitivities to all parameters."""
+        """States and fitted outputs on the record, their sensitivities to the estimated parameters."""
         X, Y, dY = self.full.run(theta, self.x0, sensitivities)
         return X, Y, dY, self.full.finite
 
@@ -98,10 +98,10 @@ class Problem:
         if not finite:
             return None
         m = self.record.mask
-        r = (self.weights[:, None] * (Y[self.out_index][:, m] - self.measured[:, m])).ravel()
+        r = (self.weights[:, None] * (Y[:, m] - self.measured[:, m])).ravel()
         if not jacobian:
             return r, None
-        J = (self.weights[:, None, None] * dY[self.out_index][:, m][:, :, self.index]).reshape(r.size, -1)
+        J = (self.weights[:, None, None] * dY[:, m]).reshape(r.size, -1)
         return r, J * self.dtheta(phi)
 
     # -- multiple shooting ---------------------------------------------------
@@ -135,13 +135,13 @@ class Problem:
             keep = m[a:b + 1].copy()
             if not last:
                 keep[-1] = False  # that sample belongs to the next piece
-            r = (self.weights[:, None] * (Y[self.out_index][:, keep] - self.measured[:, a:b + 1][:, keep])).ravel()
+            r = (self.weights[:, None] * (Y[:, keep] - self.measured[:, a:b + 1][:, keep])).ravel()
             rows.append(r)
             if jacobian:
                 J = np.zeros((r.size, n_z))
-                dYo = self.weights[:, None, None] * dY[self.out_index][:, keep]
-                npar = len(self.base)
-                J[:, :n_p] = dYo[:, :, self.index].reshape(r.size, -1) * dth
+                dYo = self.weights[:, None, None] * dY[:, keep]
+                npar = n_p
+                J[:, :n_p] = dYo[:, :, :n_p].reshape(r.size, -1) * dth
                 if j > 0:
                     cols = slice(n_p + (j - 1) * self.nx, n_p + j * self.nx)
                     J[:, cols] = dYo[:, :, npar:].reshape(r.size, -1) * self.x_scale
@@ -153,7 +153,7 @@ class Problem:
                     # sensitivities of the end state: rerun gives them through dY? use X sensitivities
                     Jc = np.zeros((self.nx, n_z))
                     Sx = ro.last_state_sensitivity
-                    Jc[:, :n_p] = self.rho * (Sx[:, self.index] * dth) / self.x_scale[:, None]
+                    Jc[:, :n_p] = self.rho * (Sx[:, :n_p] * dth) / self.x_scale[:, None]
                     if j > 0:
                         cols = slice(n_p + (j - 1) * self.nx, n_p + j * self.nx)
                         Jc[:, cols] = self.rho * Sx[:, npar:] * self.x_scale / self.x_scale[:, None]

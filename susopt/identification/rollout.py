@@ -35,8 +35,8 @@ STEP_BOUND = 2.0
 MAX_SUBSTEPS = 256
 
 
-def _substep(system: System, n_sens: int, initial: bool) -> ca.Function:
-    """One RK4 substep of the state and its sensitivity."""
+def _substep(system: System, n_sens: int, initial: bool, estimated: tuple) -> ca.Function:
+    """One RK4 substep of the state and its sensitivity to p[estimated] (and x0)."""
     nx, nd = system.x.numel(), system.d.numel()
     x, p = system.x, system.p
     S = ca.SX.sym("S", nx, n_sens)
@@ -56,16 +56,18 @@ def _substep(system: System, n_sens: int, initial: bool) -> ca.Function:
     x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     S_next = ca.jacobian(x_next, x) @ S
     if n_sens:
-        dq = ca.jacobian(x_next, p)
-        S_next += ca.horzcat(dq, ca.DM.zeros(nx, n_sens - p.numel())) if initial else dq
+        dq = ca.jacobian(x_next, p)[:, list(estimated)]
+        S_next += ca.horzcat(dq, ca.DM.zeros(nx, n_sens - len(estimated))) if initial else dq
     return ca.Function("substep", [x, S, a, b, s0, ds, H, p], [x_next, S_next])
 
 
 @lru_cache(maxsize=64)
-def _rollout_function(system: System, n: int, substeps: int, sensitivities: bool, initial: bool):
+def _rollout_function(system: System, n: int, substeps: int, sensitivities: bool, initial: bool,
+                      estimated: tuple, outputs: tuple):
     nx, nd, npar = system.x.numel(), system.d.numel(), system.p.numel()
-    n_sens = (npar + (nx if initial else 0)) if sensitivities else 0
-    sub = _substep(system, n_sens, initial)
+    n_est = len(estimated)
+    n_sens = (n_est + (nx if initial else 0)) if sensitivities else 0
+    sub = _substep(system, n_sens, initial, estimated)
     x, S = ca.MX.sym("x", nx), ca.MX.sym("S", nx, n_sens)
     a, b, H, p = ca.MX.sym("a", nd), ca.MX.sym("b", nd), ca.MX.sym("H"), ca.MX.sym("p", npar)
     m = substeps
@@ -81,20 +83,20 @@ def _rollout_function(system: System, n: int, substeps: int, sensitivities: bool
     X = ca.horzcat(x0, X)
     SS = ca.horzcat(S0, SS)
     # outputs and their sensitivities at the samples
-    y = ca.vertcat(*system.outputs.values())
+    y = ca.vertcat(*[list(system.outputs.values())[i] for i in outputs])
     ny = y.numel()
     Sx = ca.SX.sym("S", nx, n_sens)
     dy = ca.jacobian(y, system.x) @ Sx
     if n_sens:
-        dyp = ca.jacobian(y, system.p)
-        dy += ca.horzcat(dyp, ca.DM.zeros(ny, n_sens - npar)) if initial else dyp
+        dyp = ca.jacobian(y, system.p)[:, list(estimated)]
+        dy += ca.horzcat(dyp, ca.DM.zeros(ny, n_sens - n_est)) if initial else dyp
     out = ca.Function("out", [system.x, Sx, system.d, system.r, system.p], [y, dy])
     R = ca.MX.sym("R", nd, n)
     Y, DY = out.map(n)(X, SS, D, R, ca.repmat(p, 1, n))
     jac = ca.Function("state_jacobian", [system.x, system.d, system.r, system.p],
                       [ca.densify(ca.jacobian(system.rhs, system.x))]).map(n)
     J = jac(X, D, R, ca.repmat(p, 1, n))
-    name = f"identify_{system.kind}_{n}_{m}_{int(sensitivities)}{int(initial)}"
+    name = f"identify_{system.kind}_{n}_{m}_{int(sensitivities)}{int(initial)}_{n_est}_{len(outputs)}"
     S_end = SS[:, (n - 1) * n_sens:]
     f = ca.Function(name, [x0, S0, D, R, Hs, p],
                     [ca.densify(X), ca.densify(Y), ca.densify(DY), ca.densify(J), ca.densify(S_end)])
@@ -102,7 +104,9 @@ def _rollout_function(system: System, n: int, substeps: int, sensitivities: bool
 
 
 class Rollout:
-    """Simulate ``system`` on one record: inputs ``D`` (n_d x n), times ``t`` (s).
+    """Simulate ``system`` on one record: inputs ``D`` (n_d x n), times ``t`` (s);
+    outputs ``outputs`` (indices, default all) and sensitivities to the
+    parameters ``estimated`` (indices, default all).
 
     ``run(p, x0)`` returns ``(X, Y, dY)`` with ``dY`` of shape
     (n_y, n, n_sens) or None without sensitivities; after a run,
@@ -110,8 +114,10 @@ class Rollout:
     finite and ``last_state_sensitivity`` dx_end/dq (n_x x n_sens).
     """
 
-    def __init__(self, system: System, t: np.ndarray, D: np.ndarray):
+    def __init__(self, system: System, t: np.ndarray, D: np.ndarray, estimated=None, outputs=None):
         self.system, self.t, self.D = system, np.asarray(t, float), np.asarray(D, float)
+        self.estimated = tuple(range(system.p.numel())) if estimated is None else tuple(map(int, estimated))
+        self.outputs = tuple(range(len(system.outputs))) if outputs is None else tuple(map(int, outputs))
         self.H = np.diff(self.t)
         slope = np.diff(self.D, axis=1) / self.H
         # rate at a sample: the slope of the interval starting there (the last: the one ending there)
@@ -121,11 +127,12 @@ class Rollout:
 
     def _call(self, p, x0, substeps, sensitivities, initial):
         n, nx = self.t.size, self.system.x.numel()
-        n_sens = (len(p) + (nx if initial else 0)) if sensitivities else 0
-        ev = _rollout_function(self.system, n, substeps, sensitivities, initial)
+        n_est = len(self.estimated)
+        n_sens = (n_est + (nx if initial else 0)) if sensitivities else 0
+        ev = _rollout_function(self.system, n, substeps, sensitivities, initial, self.estimated, self.outputs)
         S0 = np.zeros((nx, n_sens))
-        if initial:
-            S0[:, len(p):] = np.eye(nx)
+        if initial and sensitivities:
+            S0[:, n_est:] = np.eye(nx)
         with np.errstate(all="ignore"):
             return ev(x0, S0, self.D, self.R, self.H[None, :], p)
 
