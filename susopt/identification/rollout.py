@@ -171,6 +171,9 @@ class Rollout:
         """Smallest power of two M with rho_k H_k / M <= STEP_BOUND on every interval."""
         nx, n = self.system.x.numel(), self.t.size
         jac = J.reshape(nx, n, nx).transpose(1, 0, 2)[:-1]
+        if np.all(jac == jac[:1]):  # a linear model: one Jacobian for the whole record
+            jac = jac[:1]
         rho = np.abs(np.linalg.eigvals(jac)).max(axis=1) if nx > 1 else np.abs(jac[:, 0, 0])
+        rho = np.broadcast_to(rho, self.H.shape)
         need = float(np.max(rho * self.H)) / STEP_BOUND
         return int(2 ** max(0, int(np.ceil(np.log2(max(need, 1.0))))))
