@@ -48,9 +48,9 @@ def _bingham_toml(data=EXCERPT, window="[0.0, 1.0]", extra="", inputs=None, outp
 
 
 def test_real_excerpt_spencer_fit_and_validation(tmp_path):
-    """Spencer model, 12 parameters, fitted on 0.8 s of the real record, validated on 1.4 s unseen."""
+    """Spencer model, 12 parameters, fitted on 0.6 s of the real record, validated on 1.4 s unseen."""
     tables = tomllib.loads((Path(__file__).parents[1] / "configs" / "identify_mr_damper.toml").read_text())
-    tables["identify"].update(data=str(EXCERPT), window=[0.0, 0.8])
+    tables["identify"].update(data=str(EXCERPT), window=[0.0, 0.6])
     result = susopt.identify(tables)
     assert result.converged
     assert result.validation["force"]["r2"] > 0.95
@@ -59,7 +59,7 @@ def test_real_excerpt_spencer_fit_and_validation(tmp_path):
     # the preload offset is found near the known -120 N region (accumulator)
     assert -200 < result.values["f0"] < -50
     out = result.save(tmp_path / "out")
-    assert {p.name for p in out.iterdir()} == {"identified.json", "fit.csv", "validation.csv", "fit.png",
+    assert {p.name for p in out.iterdir() if not p.name.startswith(".")} == {"identified.json", "fit.csv", "validation.csv", "fit.png",
                                                "params.toml"}
     doc = json.loads((out / "identified.json").read_text())
     assert doc["status"] == "converged" and set(doc["parameters"]) == set(tables["identify"]["variables"])
@@ -94,8 +94,8 @@ def test_bingham_cli_files_and_control_bridge(write_toml, run_cli, tmp_path):
         kind = "mr_damper"
         params = "{folder / 'params.toml'}"
         """, "control")
-    cfg = susopt.load(control)
-    damper = cfg.sections["controllers"][0].actuator
+    from susopt.control import section
+    damper = section(susopt.load(control))[0].actuator
     assert damper.c0_a == pytest.approx(doc["parameters"]["c0_a"]["value"])
     assert damper.fc_b == pytest.approx(doc["parameters"]["fc_b"]["value"])
 

@@ -13,24 +13,32 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..config import Table, hint, nonnegative, positive
+from ..schema import Key, Table, hint, nonnegative, positive, register
 from ..errors import ConfigError
 from .data import Channel, Record, read_record
 from .estimator import Variable
 from .systems import KINDS, System, build
 
-OPTIONS = {  # key: (default, kind, check)
-    "warmup": (0.0, "float", nonnegative),
-    "segments": (1, "int", positive),
-    "continuity_weight": (1.0, "float", positive),
-    "starts": (1, "int", positive),
-    "seed": (0, "int", nonnegative),
-    "max_iterations": (100, "int", positive),
-    "ftol": (1e-8, "float", positive),
-    "xtol": (1e-8, "float", positive),
-    "lags": (20, "int", positive),
-}
-"""Estimator options of ``[identify]`` (units: warmup s; the rest counts or tolerances)."""
+IDENTIFY = register(
+    "identify", "Identification from a measured record (the data keys and sub-tables: docs/identify.md).",
+    Key("data", "str", doc="CSV record with a header row, relative to the config file"),
+    Key("time", "str", "t", doc="column of time (s), strictly increasing"),
+    Key("window", "list[float]", None, unit="s", doc="[start, end] of the fitted part (default: all)"),
+    Key("warmup", default=0.0, unit="s", doc="simulated before the window, not fitted", check=nonnegative),
+    Key("segments", "int", 1, doc="multiple shooting pieces (1: single shooting)", check=positive),
+    Key("continuity_weight", default=1.0, doc="weight of the multiple shooting continuity residuals",
+        check=positive),
+    Key("starts", "int", 1, doc="start points: the initial values, then Latin-hypercube points of the box",
+        check=positive),
+    Key("seed", "int", 0, doc="seed of the Latin-hypercube start points", check=nonnegative),
+    Key("max_iterations", "int", 100, doc="Levenberg-Marquardt iterations per start", check=positive),
+    Key("ftol", default=1e-8, doc="relative change of the cost for convergence", check=positive),
+    Key("xtol", default=1e-8, doc="relative step of the scaled parameters for convergence", check=positive),
+    Key("lags", "int", 20, doc="residual autocorrelation lags of the whiteness check", check=positive),
+    Key("covariance", "str", "scaled", doc="scaled: s^2 = SSR/(n - p); absolute: s^2 = 1 (weights exact 1/sigma)",
+        choices=("scaled", "absolute")))
+OPTIONS = ("warmup", "segments", "continuity_weight", "starts", "seed", "max_iterations", "ftol", "xtol", "lags")
+"""Estimator options of ``[identify]`` passed to the estimator."""
 
 
 @dataclass
@@ -112,8 +120,8 @@ def parse(data: dict, path: Path, base: Path) -> IdentifyConfig:
     model.finish()
 
     ident = top.table("identify", required=True)
-    options = {k: ident.get(k, d, kind, check=c) for k, (d, kind, c) in OPTIONS.items()}
-    covariance = ident.get("covariance", "scaled", "str", choices=("scaled", "absolute"))
+    options = {k: IDENTIFY.key(k).read(ident) for k in OPTIONS}
+    covariance = IDENTIFY.key("covariance").read(ident)
     required_inputs = [n for n in system.inputs if n not in system.optional]
     inputs = _channels(ident.table("inputs", required=True), system.inputs, required_inputs, "input", False)
     outputs = _channels(ident.table("outputs", required=True), system.output_names, [], "output", True)
@@ -139,9 +147,9 @@ def parse(data: dict, path: Path, base: Path) -> IdentifyConfig:
     if not variables:
         raise vtable.error("", "needs at least one parameter to estimate, e.g. c0a = [50.0, 1.0e5]")
 
-    time = ident.get("time", "t", "str")
+    time = IDENTIFY.key("time").read(ident)
     window = _window(ident)
-    data_file = base / ident.get("data", kind="str")
+    data_file = base / IDENTIFY.key("data").read(ident)
     record = read_record(data_file, path, time, inputs, outputs, window, options["warmup"], len(variables),
                          ident.key("data"), ident.key("window"))
     validation = None

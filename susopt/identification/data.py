@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import hint
+from ..schema import hint
 from ..errors import ConfigError
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import io
+from ..results import Result
 from .params import toml_text
 
 FILES = ("identified.json", "fit.csv", "validation.csv", "fit.png", "params.toml")
@@ -24,7 +24,7 @@ def output_unit(name: str) -> str:
 
 
 @dataclass
-class IdentifyResult:
+class IdentifyResult(Result):
     """Estimated parameters with their uncertainty, and the fit statistics.
 
     ``parameters``: name -> {value, std_error, ci95} of the estimated ones;
@@ -102,23 +102,20 @@ class IdentifyResult:
         }
 
     # -- files ------------------------------------------------------------------
-    def save(self, out) -> Path:
-        """Write identified.json, fit.csv, validation.csv (with a validation
-        record), fit.png and params.toml into ``out``; returns ``out``."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        io.write_json(self.as_dict(), out / "identified.json")
-        io.write_csv(self.record_frame("fit"), out / "fit.csv")
-        if self.config.validation is not None:
-            io.write_csv(self.record_frame("validation"), out / "validation.csv")
-        for fig in self.plot():
-            io.save_figure(fig, out / "fit.png")
-        with io.atomic(out / "params.toml") as fh:
-            fh.write(toml_text(self))
-        return out
+    command = "identify"
 
-    def plot(self) -> list:
-        """[fit figure]: measured and simulated outputs, residuals; for a
+    def _write(self, folder) -> None:
+        """identified.json, fit.csv, validation.csv (with a validation record), fit.png, params.toml."""
+        folder.json("identified.json", self.as_dict())
+        folder.csv("fit.csv", self.record_frame("fit"))
+        if self.config.validation is not None:
+            folder.csv("validation.csv", self.record_frame("validation"))
+        for name, fig in self.plot().items():
+            folder.figure(name, fig)
+        folder.text("params.toml", toml_text(self))
+
+    def plot(self) -> dict:
+        """{"fit.png": figure}: measured and simulated outputs, residuals; for a
         damper the force-velocity and force-displacement loops."""
         from .plots import fit_figure
-        return [fit_figure(self)]
+        return {"fit.png": fit_figure(self)}
