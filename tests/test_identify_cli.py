@@ -48,7 +48,7 @@ def _bingham_toml(data=EXCERPT, window="[0.0, 1.0]", extra="", inputs=None, outp
 
 
 def test_real_excerpt_spencer_fit_and_validation(tmp_path):
-    """Spencer model, 12 parameters, fitted on 0.6 s of the real record, validated on 1.4 s unseen."""
+    """Spencer model, 11 parameters, fitted on 0.6 s of the real record, validated on 1.4 s unseen."""
     tables = tomllib.loads((Path(__file__).parents[1] / "configs" / "identify_mr_damper.toml").read_text())
     tables["identify"].update(data=str(EXCERPT), window=[0.0, 0.6])
     result = susopt.identify(tables)
@@ -57,10 +57,10 @@ def test_real_excerpt_spencer_fit_and_validation(tmp_path):
     assert result.validation["force"]["rmse"] < 170.0
     assert result.fit["force"]["whiteness"]["white"] is False  # model error: coloured residuals
     # the preload offset is found near the known -120 N region (accumulator)
-    assert -200 < result.values["f0"] < -50
+    assert -200 < -result.values["k1"] * result.values["x0"] < -50
     out = result.save(tmp_path / "out")
-    assert {p.name for p in out.iterdir() if not p.name.startswith(".")} == {"identified.json", "fit.csv", "validation.csv", "fit.png",
-                                               "params.toml"}
+    written = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+    assert written == {"identified.json", "fit.csv", "validation.csv", "fit.png", "params.toml"}
     doc = json.loads((out / "identified.json").read_text())
     assert doc["status"] == "converged" and set(doc["parameters"]) == set(tables["identify"]["variables"])
     assert doc["units"]["parameters.c0a"] == "N s/m"
@@ -163,7 +163,8 @@ def test_bad_data_exits_2_with_one_line(case, expected, write_toml, run_cli, tmp
     elif case == "zero_scale":
         inputs = ('displacement = { column = "D", scale = 0.0 }\nvelocity = { column = "V" }\n'
                   'voltage = { column = "Y" }')
-    text = _bingham_toml(data, window, inputs=inputs, outputs=outputs).replace("window = [1.6, 3.0]", "window = [0, 0.007]")
+    text = _bingham_toml(data, window, inputs=inputs, outputs=outputs)
+    text = text.replace("window = [1.6, 3.0]", "window = [0, 0.007]")
     config = write_toml(text, "bad")
     code, out, err = run_cli("identify", config)
     assert code == 2

@@ -8,7 +8,6 @@ errors, and the records are read (and checked) when the config is loaded.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path

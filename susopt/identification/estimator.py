@@ -92,7 +92,7 @@ def levenberg_marquardt(fun, phi0, lower, upper, max_iter=100, ftol=1e-8, xtol=1
     lam, nu = 1e-3, 2.0
     history = [ssr]
     status, converged = f"maximum iterations ({max_iter}) reached", False
-    for it in range(1, max_iter + 1):
+    for _ in range(max_iter):
         g = J.T @ r
         free = ~(((phi <= lower) & (g > 0)) | ((phi >= upper) & (g < 0)))
         if np.max(np.abs(g[free]) / np.sqrt(D2[free]), initial=0.0) <= gtol * max(np.sqrt(ssr), 1e-300):

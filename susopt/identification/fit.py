@@ -83,9 +83,9 @@ def poorly_identified(names, correlation, values, variables, std_error, null) ->
     return out
 
 
-def _frame_data(problem: Problem, theta, record):
-    _, Y, _, _ = problem.simulate(theta)
-    return Y, problem.full.finite
+def _simulated(problem: Problem, theta) -> np.ndarray:
+    """Fitted outputs simulated on the problem's record (n_outputs x n)."""
+    return problem.simulate(theta)[1]
 
 
 def identify(config) -> IdentifyResult:
@@ -123,7 +123,7 @@ def identify(config) -> IdentifyResult:
                   for n, s in zip(names, se)}
 
     substeps = problem.full.substeps
-    fit_sim, finite = _frame_data(problem, theta, cfg.record)
+    fit_sim = _simulated(problem, theta)
     _, Y2, _ = problem.full.run(theta, problem.x0, sensitivities=False, substeps=2 * substeps)
     integration = {"substeps": substeps, "rms_change_with_twice_the_substeps":
                    {c.name: float(np.sqrt(np.mean((Y2[k] - fit_sim[k]) ** 2))) for k, c in enumerate(cfg.outputs)}}
@@ -139,7 +139,7 @@ def identify(config) -> IdentifyResult:
     if cfg.validation is not None:
         vp = Problem(cfg.system, cfg.validation, cfg.outputs, values, cfg.variables)
         vp.full.substeps = substeps
-        val_sim, _ = _frame_data(vp, theta, cfg.validation)
+        val_sim = _simulated(vp, theta)
         vm = cfg.validation.mask
         validation = {c.name: fit_statistics(cfg.validation.outputs[c.name][vm], val_sim[k][vm])
                       for k, c in enumerate(cfg.outputs)}

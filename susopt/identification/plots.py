@@ -46,19 +46,17 @@ def fit_figure(result):
             ax.set_ylabel(f"residual [{unit}]")
             ax.set_xlabel("time [s]")
         if damper:
-            names = cfg.system.inputs
             vel = rec.inputs.get("velocity")
             if vel is None:
                 vel = np.gradient(rec.inputs["displacement"], rec.t)
             for row, (x, xlabel, scale) in enumerate(((vel[m], "velocity [m/s]", 1.0),
                                                       (rec.inputs["displacement"][m], "displacement [mm]", 1e3))):
                 ax = axes[3 * n_out + row, col]
-                ax.plot(scale * x, rec.outputs["force"][m], color="0.45", lw=0.3, label="measured")
-                ax.plot(scale * x, sim[0][m], color="C0", lw=0.3, alpha=0.8, label="model")
+                ax.plot(scale * x, sim[0][m], color="C0", lw=0.3, alpha=0.6, label="model")
+                ax.plot(scale * x, rec.outputs["force"][m], color="k", lw=0.2, alpha=0.5, label="measured")
                 ax.set_xlabel(xlabel)
                 ax.set_ylabel("force [N]")
                 ax.legend(fontsize=7, loc="upper left")
-            del names
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{cfg.name}: {cfg.system.kind} identified ({result.status}, "

@@ -139,24 +139,22 @@ class Problem:
             rows.append(r)
             if jacobian:
                 J = np.zeros((r.size, n_z))
-                dYo = self.weights[:, None, None] * dY[:, keep]
-                npar = n_p
+                dYo = self.weights[:, None, None] * dY[:, keep]  # columns: parameters, then x0
                 J[:, :n_p] = dYo[:, :, :n_p].reshape(r.size, -1) * dth
                 if j > 0:
                     cols = slice(n_p + (j - 1) * self.nx, n_p + j * self.nx)
-                    J[:, cols] = dYo[:, :, npar:].reshape(r.size, -1) * self.x_scale
+                    J[:, cols] = dYo[:, :, n_p:].reshape(r.size, -1) * self.x_scale
                 jacs.append(J)
             if not last:
                 c = self.rho * (X[:, -1] - s[j] * self.x_scale) / self.x_scale
                 rows.append(c)
                 if jacobian:
-                    # sensitivities of the end state: rerun gives them through dY? use X sensitivities
-                    Jc = np.zeros((self.nx, n_z))
+                    Jc = np.zeros((self.nx, n_z))  # from the end-state sensitivities
                     Sx = ro.last_state_sensitivity
                     Jc[:, :n_p] = self.rho * (Sx[:, :n_p] * dth) / self.x_scale[:, None]
                     if j > 0:
                         cols = slice(n_p + (j - 1) * self.nx, n_p + j * self.nx)
-                        Jc[:, cols] = self.rho * Sx[:, npar:] * self.x_scale / self.x_scale[:, None]
+                        Jc[:, cols] = self.rho * Sx[:, n_p:] * self.x_scale / self.x_scale[:, None]
                     nxt = slice(n_p + j * self.nx, n_p + (j + 1) * self.nx)
                     Jc[:, nxt] -= self.rho * np.eye(self.nx)
                     jacs.append(Jc)

@@ -70,7 +70,6 @@ class System:
     initial_state: Callable[[np.ndarray, np.ndarray], np.ndarray]
     optional: tuple[str, ...] = ()
     damper: bool = False
-    units: dict[str, str] | None = None
 
     @property
     def param_names(self) -> tuple[str, ...]:
