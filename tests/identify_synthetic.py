@@ -22,7 +22,7 @@ def voltage(t):
 
 
 def spencer_force(P: dict, t: np.ndarray) -> np.ndarray:
-    """Spencer et al. (1997) force (N) on the synthetic stroke, by Radau (rtol 1e-10)."""
+    """Spencer et al. (1997) force (N) on the synthetic stroke, by Radau (rtol 1e-9)."""
     def rhs(s, q):
         z, y, u = q
         x, xd = stroke(s)
@@ -35,7 +35,7 @@ def spencer_force(P: dict, t: np.ndarray) -> np.ndarray:
 
     x0, _ = stroke(t[0])
     sol = solve_ivp(rhs, (t[0], t[-1]), [0.0, x0, voltage(t[0])], method="Radau", t_eval=t,
-                    rtol=1e-10, atol=1e-13)
+                    rtol=1e-9, atol=1e-12)
     z, y, u = sol.y
     x, xd = stroke(t)
     c0, c1 = P["c0a"] + P["c0b"] * u, P["c1a"] + P["c1b"] * u

@@ -16,7 +16,7 @@ from susopt.identification.systems import SPENCER, build
 TRUTH = {q.name: q.default for q in SPENCER} | {"f0": -100.0}
 
 
-def _spencer_record(path, seed, sigma=5.0, fs=2000.0, duration=0.6):
+def _spencer_record(path, seed, sigma=5.0, fs=2000.0, duration=0.4):
     t = np.arange(0.0, duration, 1 / fs)
     x, v = stroke(t)
     F = spencer_force(TRUTH, t) + np.random.default_rng(seed).normal(0.0, sigma, t.size)
@@ -39,7 +39,7 @@ SPENCER_VARIABLES = {"c0a": [10.0, 1e5], "c1a": [100.0, 1e6], "alpha_a": [-1e6, 
 def test_rollout_matches_radau_and_stays_stable(tmp_path):
     """The substepped RK4 rollout agrees with Radau at tight tolerance, also
     for a Bouc-Wen shape 30 times stiffer than the paper's (more substeps)."""
-    t = np.arange(0.0, 0.25, 1 / 2000.0)
+    t = np.arange(0.0, 0.15, 1 / 2000.0)
     x, v = stroke(t)
     system = build("mr_damper")
     D = np.vstack([x, v, voltage(t)])

@@ -75,8 +75,9 @@ def poorly_identified(names, correlation, values, variables, std_error, null) ->
             out.append({"parameter": v.name, "at_bound": side, "value": value,
                         "hint": f"{v.name} sits on its {side} bound: widen the bound if it is not physical, "
                                 "or fix it there; its standard error is then not meaningful"})
+    on_bound = {item["parameter"] for item in out if "at_bound" in item}
     for name, se in zip(names, std_error):
-        if np.isfinite(se) and se > abs(values[name]):
+        if name not in on_bound and np.isfinite(se) and se > abs(values[name]):
             out.append({"parameter": name, "relative_std_error": float(se / abs(values[name]))
                         if values[name] and np.isfinite(se) else None,
                         "hint": f"{name} is not determined by this record (standard error above its value)"})
