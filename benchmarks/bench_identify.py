@@ -8,8 +8,8 @@ Problems:
    rig record (18,000 samples at 3 kHz; S. Dyke, NEES-2012-1158, DesignSafe-CI,
    DOI 10.4231/D3V11VM6X), from the paper's values. This set has an exact
    scaling symmetry (alpha, A, gamma, beta), reported by susopt as a null
-   direction; ``configs/identify_mr_damper.toml`` estimates 12 with A fixed and
-   the offset f0 for x0, also timed here.
+   direction; ``configs/identify_mr_damper.toml`` estimates 11 (k1, A, n
+   fixed), also timed here.
 2. Quarter car on a rig: spring_stiffness, damping, tire_stiffness from
    body_acceleration and suspension_travel, 20,000 samples at 1 kHz,
    synthetic (exact first-order-hold response, scipy.signal.lsim) with noise.
@@ -111,7 +111,7 @@ def main(argv=None):
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         cases = [("quarter car, 3 parameters, 20,000 samples", quarter_car_tables(Path(tmp)), True),
-                 ("Spencer, 12 parameters (config), 18,000 samples", spencer_tables(args.record, False), False),
+                 ("Spencer, 11 parameters (the config), 18,000 samples", spencer_tables(args.record, False), False),
                  ("Spencer, 13 paper parameters, 18,000 samples", spencer_tables(args.record, True),
                   not args.skip_scipy_spencer)]
         for label, tables, with_scipy in cases:
