@@ -19,7 +19,9 @@ same residual in the same scaled coordinates and box, each residual from
 susopt's compiled rollout without sensitivities (so the ratio measures exact
 sensitivities + Levenberg-Marquardt against finite differences, not the
 simulator). Wall times on the machine as it is (shared); the ratios are from
-one run. ``python benchmarks/bench_identify.py RECORD.csv [--skip-scipy-spencer]``
+one run. ``python benchmarks/bench_identify.py RECORD.csv [--skip-scipy-spencer]
+[--scipy-max-nfev 30]`` (SciPy's iterations on the Spencer problem are capped:
+uncapped, it ran for more than 25 minutes without finishing here).
 """
 
 from __future__ import annotations
@@ -107,21 +109,23 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("record", type=Path, help="the MR damper rig record (CSV)")
     ap.add_argument("--skip-scipy-spencer", action="store_true")
+    ap.add_argument("--scipy-max-nfev", type=int, default=30,
+                    help="iteration cap of SciPy on the Spencer problem (uncapped it runs for more than 25 min)")
     args = ap.parse_args(argv)
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
-        cases = [("quarter car, 3 parameters, 20,000 samples", quarter_car_tables(Path(tmp)), True),
+        cases = [("quarter car, 3 parameters, 20,000 samples", quarter_car_tables(Path(tmp)), None),
                  ("Spencer, 11 parameters (the config), 18,000 samples", spencer_tables(args.record, False), False),
                  ("Spencer, 13 paper parameters, 18,000 samples", spencer_tables(args.record, True),
-                  not args.skip_scipy_spencer)]
+                  False if args.skip_scipy_spencer else args.scipy_max_nfev)]
         for label, tables, with_scipy in cases:
             susopt.identify({**tables, "identify": {**tables["identify"], "max_iterations": 1}})  # warm the cache
             ours = run_susopt(tables)
             print(f"{label}: susopt {ours['wall']:.1f} s wall ({ours['cpu']:.1f} s CPU), "
                   f"{ours['iterations']} iterations, {ours['evaluations']} rollouts, SSR {ours['ssr']:.6g}, "
                   f"{ours['status']}", flush=True)
-            if with_scipy:
-                theirs = run_scipy(tables)
+            if with_scipy is not False:
+                theirs = run_scipy(tables, with_scipy)
                 print(f"    scipy least_squares 2-point: {theirs['wall']:.1f} s wall ({theirs['cpu']:.1f} s CPU), "
                       f"{theirs['evaluations']} rollouts, SSR {theirs['ssr']:.6g} ({theirs['status']}); "
                       f"ratio scipy/susopt {theirs['cpu'] / ours['cpu']:.1f}x CPU, "
