@@ -21,7 +21,7 @@ import numpy as np
 from . import budget, roads
 from .errors import ConfigError
 from .integrate import METHODS, stability_limit
-from .models import REGISTRY, Model, build
+from .models import REGISTRY, Model, build, elements, suspension
 from .schema import REQUIRED, Key, Table, positive, register
 
 JOB_SECTIONS = ("controllers", "tune", "sweep", "identify")
@@ -158,7 +158,8 @@ def _model(table: Table) -> tuple[Model, dict[str, float]]:
             options[key] = value
         init.finish()
         options["axes"] = tuple(axes)
-    model = build(kind, **options)
+    groups = elements.parse(table, kind) if kind in elements.VEHICLES else []
+    model = suspension.build(kind, groups, **options) if any(g.nonlinear for g in groups) else build(kind, **options)
     if kind != "sdof":
         init = table.table("initial")
         x0 = np.array([init.get(s, 0.0) for s in model.states])
@@ -185,6 +186,7 @@ def _model(table: Table) -> tuple[Model, dict[str, float]]:
             key = name if name in ptable.data else name.rsplit("_", 1)[0]
             raise ptable.error(key, problem)
     table.finish()
+    model.static_report = suspension.check_static(model, values, table) if model.static else None
     return model, model.param_dict(values)
 
 

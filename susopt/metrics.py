@@ -98,7 +98,9 @@ class Metric:
     - ``overshoot``: step overshoot in % (reported, not tunable);
     - ``stationary``: RMS of the stationary response to an ISO 8608 road,
       from the Lyapunov equation of the linear model (:mod:`susopt.stationary`;
-      no trajectory: not in :func:`summary`).
+      no trajectory: not in :func:`summary`);
+    - ``lift_off``: dt × the number of samples with zero total tyre force
+      (reported, not tunable).
     """
 
     name: str
@@ -108,7 +110,7 @@ class Metric:
     doc: str
 
 
-FORMS = ("peak", "rms", "weighted_rms", "settling", "overshoot", "stationary")
+FORMS = ("peak", "rms", "weighted_rms", "settling", "overshoot", "stationary", "lift_off")
 
 REGISTRY: dict[str, Metric] = {}
 """Metric key -> :class:`Metric`, in report order."""
@@ -142,6 +144,10 @@ for _args in (
     ("max_tire_load_ratio", "tire_load_ratio", "–", "peak",
      "max abs(dynamic tyre force) / static wheel load, over all wheels (> 1: the wheel would lift off)"),
     ("max_force", "force", "N", "peak", "closed loops: max abs(actuator force), over all actuators"),
+    ("max_bump_stop_force", "bump_stop_force", "N", "peak",
+     "nonlinear models with bump stops: max bump-stop force, over all corners"),
+    ("tire_lift_off_time", "tire_force", "s", "lift_off",
+     "tyres with lift-off: dt × number of grid samples with zero total tyre force, worst wheel"),
     ("stationary_rms_acceleration", "acceleration", "m/s²", "stationary",
      "stationary RMS body acceleration on the ISO 8608 road (Lyapunov equation, white road velocity)"),
     ("stationary_rms_weighted_acceleration", "acceleration", "m/s²", "stationary",
@@ -192,7 +198,22 @@ def _value(metric: Metric, y, t, dt, final, amplitude, onset, band):
         return np.max(comfort.weighted_rms(y, dt), axis=0)
     if metric.form == "rms":
         return np.max(rms(y), axis=0)
+    if metric.form == "lift_off":
+        return np.max(lift_off_time(y, dt), axis=0)
     return np.max(peak(y), axis=0)
+
+
+def lift_off_time(tire_force, dt: float, axis=-1):
+    """Time (s) a wheel is off the ground: dt × the number of grid samples
+    with zero (or negative) total tyre force."""
+    return dt * np.sum(np.asarray(tire_force) <= 0.0, axis=axis)
+
+
+def wheel_lift_off(values: dict, model) -> bool:
+    """True when a tyre that cannot lift off (linear, pulling the wheel to
+    the road) goes into tension: ``max_tire_load_ratio`` > 1 without
+    ``[model.tire] lift_off``. The flag for simulate, tune and sweep outputs."""
+    return "tire_force" not in model.roles and values.get("max_tire_load_ratio", 0.0) > 1.0
 
 
 def evaluate(keys, series: dict, t, final, amplitude, onset: float = 0.0, band: float = BAND) -> dict:

@@ -47,8 +47,67 @@ def response(trajectories: dict, title: str = ""):
         ax.set_ylabel(f"{TITLES[role]} [{unit}]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", ncol=2 if len(ax.lines) > 4 else 1)
+    _shade(axes, first)
+    if any(r in model.roles for r in SHADES):
+        axes[0].legend(fontsize=7, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time [s]")
     if title:
         axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+SHADES = {"bump_stop_force": ("bump-stop contact", "tab:orange", lambda y: y > 0),
+          "tire_force": ("wheel lift-off", "tab:red", lambda y: y <= 0)}
+"""Role -> (label, colour, condition on its outputs) of the shaded intervals of
+:func:`response` (nonlinear models)."""
+
+
+def _shade(axes, traj):
+    """Shade, on every panel, the intervals where any output of a role in
+    :data:`SHADES` meets its condition (bump-stop contact, lift-off)."""
+    import numpy as np
+    for role, (label, color, condition) in SHADES.items():
+        if role not in traj.model.roles:
+            continue
+        on = condition(traj.output(traj.model.roles[role])).any(axis=0)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
+        dt = traj.t[1] - traj.t[0]
+        for j, ax in enumerate(axes):
+            for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+                ax.axvspan(traj.t[a] - dt / 2, traj.t[b - 1] + dt / 2, color=color, alpha=0.18, lw=0,
+                           label=label if (j == 0 and k == 0) else None)
+
+
+def damper(traj, title: str = ""):
+    """Force–velocity plot of every damper of a nonlinear model: the
+    characteristic curve (line) over the simulated velocity range and the
+    simulated operating points (dots), one panel per corner group."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    model, p = traj.model, traj.model.param_vector(traj.params)
+    groups = list(model.damper_curve)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.2 * len(groups), 4.2), squeeze=False)
+    for ax, group in zip(axes[0], groups):
+        corners = [c for c, g in zip(model.corners, model.corner_groups) if g == group]
+        sfx = [f"_{c}" if c else "" for c in corners]
+        v = np.concatenate([traj.output(f"damper_velocity{s}") for s in sfx])
+        span = max(np.abs(v).max() * 1.15, 0.05)
+        grid = np.linspace(-span, span, 401)
+        curve = np.array(model.damper_curve[group].map(len(grid))(grid, np.tile(p[:, None], len(grid)))).ravel()
+        ax.plot(grid, curve, color="k", lw=1.5, label="characteristic")
+        for c, s in zip(corners, sfx):
+            ax.plot(traj.output(f"damper_velocity{s}"), traj.output(f"damper_force{s}"), ".", ms=2.5,
+                    alpha=0.5, label=f"simulated {pretty(c)}" if c else "simulated")
+        ax.axhline(0, color="0.6", lw=0.8)
+        ax.axvline(0, color="0.6", lw=0.8)
+        ax.set_xlim(-span, span)
+        ax.set_xlabel("extension rate (rebound +) [m/s]")
+        ax.set_ylabel("damper force (tension +) [N]")
+        ax.set_title(f"{pretty(group) + ' ' if group else ''}damper")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     return fig

@@ -193,15 +193,20 @@ class SimulateResult(Result):
         return self.trajectory.frame()
 
     def plot(self) -> dict:
+        """``response`` and, for nonlinear models, ``damper`` (force–velocity) figures."""
         from . import plots
         c, sim = self.config, self.trajectory.simulation
-        return {"response": plots.response({c.name: self.trajectory}, f"{c.name}: {c.model.kind}, "
-                                           f"{c.excitation.kind} ({sim.method.upper()}, dt = {sim.dt:g} s)")}
+        title = f"{c.name}: {c.model.kind}, {c.excitation.kind} ({sim.method.upper()}, dt = {sim.dt:g} s)"
+        figures = {"response": plots.response({c.name: self.trajectory}, title)}
+        if hasattr(c.model, "damper_curve"):
+            figures["damper"] = plots.damper(self.trajectory, title)
+        return figures
 
     def _write(self, folder):
         folder.csv("trajectory.csv", self.to_frame())
         folder.json("metrics.json", self.report)
-        folder.figure("response.png", self.plot()["response"])
+        for name, figure in self.plot().items():
+            folder.figure(f"{name}.png", figure)
 
 
 def simulate(config) -> SimulateResult:
@@ -220,11 +225,20 @@ def simulate(config) -> SimulateResult:
         "method": sim.method, "stability_limit_dt": sim.stability_limit(config.params),
         **values, **comfort.labels(values),
         "modes": [m.as_dict() for m in config.model.modes(config.params)],
+        "wheel_lift_off": _metrics.wheel_lift_off(values, config.model),
         "units": {**{k: _metrics.unit(k) for k in values}, **{k: stationary.UNITS[k] for k in steady},
                   "t_end": "s", "dt": "s", "stability_limit_dt": "s",
                   "params": {q.name: q.unit for q in config.model.params},
                   "modes": {"frequency_hz": "Hz", "damping_ratio": "–"}},
     }
+    if getattr(config.model, "static_report", None):
+        report["static"] = config.model.static_report
+        report["units"]["static"] = {"spring_compression": "m", "tire_load": "N"}
+    if report["wheel_lift_off"]:
+        import warnings
+        warnings.warn(f"max_tire_load_ratio = {values['max_tire_load_ratio']:.3g} > 1: the linear tyre "
+                      "pulls the wheel to the road (tension); the real wheel would lift off "
+                      "(set [model.tire] lift_off = true)", stacklevel=2)
     return SimulateResult(config, traj, values, report)
 
 
@@ -239,5 +253,6 @@ def cli(config, out, args) -> int:
         print(f"{key:>32s}: {value:.6g}")
     for key, label in labels(result.metrics).items():
         print(f"{key:>32s}: {label}")
-    print(f"wrote {out}/trajectory.csv, metrics.json, response.png", file=sys.stderr)
+    figures = ", damper.png" if hasattr(config.model, "damper_curve") else ""
+    print(f"wrote {out}/trajectory.csv, metrics.json, response.png{figures}", file=sys.stderr)
     return 0

@@ -35,7 +35,9 @@ class Param:
     """A named model parameter.
 
     ``minimum`` is ``"positive"`` (value > 0, masses and stiffnesses),
-    ``"nonnegative"`` (value >= 0, damping) or ``None`` (any finite value).
+    ``"nonnegative"`` (value >= 0, damping), ``None`` (any finite value) or
+    ``"derived"`` (computed by the model from the others, e.g. the static
+    equilibrium: never set by the user).
     """
 
     name: str
@@ -46,6 +48,8 @@ class Param:
 
     def check(self, value: float) -> str | None:
         """Return a problem description, or None when ``value`` is admissible."""
+        if self.minimum == "derived":
+            return "is computed by susopt (the static equilibrium) and cannot be set"
         if not np.isfinite(value):
             return f"must be a finite number, got {value!r}"
         largest = PLAUSIBLE.get(self.unit, np.inf)
@@ -84,6 +88,11 @@ class Model:
     ``excitation_samples(excitation, t, params)`` returns the disturbance
     vector ``w`` at the times ``t`` (shape ``(n_w, len(t))``) for a road or
     forcing object; it is the only model-specific link to ``susopt.roads``.
+
+    ``static`` (nonlinear models) is a Function p -> values of the
+    ``derived`` parameters (the static equilibrium), which
+    :meth:`param_vector` and :meth:`complete` fill in; ``nonlinear`` makes the
+    linear analyses (:meth:`state_space`) say that they linearise.
     """
 
     kind: str
@@ -101,6 +110,8 @@ class Model:
     excitation_samples: Callable[[object, np.ndarray, Mapping[str, float]], np.ndarray]
     initial_state: np.ndarray = field(default=None)
     description: str = ""
+    static: ca.Function | None = None
+    nonlinear: bool = False
 
     def __post_init__(self):
         if self.initial_state is None:
@@ -138,14 +149,46 @@ class Model:
             if name not in merged:
                 raise KeyError(f"{self.kind} has no parameter {name!r}")
             merged[name] = float(value)
-        return np.array([merged[q.name] for q in self.params])
+        return self.complete(np.array([merged[q.name] for q in self.params]))
+
+    @property
+    def derived(self) -> list[int]:
+        """Positions of the derived parameters in the parameter vector."""
+        return [i for i, q in enumerate(self.params) if q.minimum == "derived"]
+
+    def complete(self, p):
+        """``p`` with its derived entries recomputed from the others: a
+        vector (numpy, or CasADi SX/MX for NLPs), or numpy rows (n × n_p)."""
+        if self.static is None:
+            return p
+        idx = self.derived
+        if isinstance(p, np.ndarray):
+            out = np.array(p, dtype=float)
+            rows = np.atleast_2d(out)
+            rows[:, idx] = np.array(self.static.map(len(rows))(rows.T)).T
+            return rows.reshape(out.shape)
+        values = self.static(p)
+        keep = [i for i in range(self.p.numel()) if i not in idx]
+        parts = {i: p[i] for i in keep}
+        parts.update({k: values[j] for j, k in enumerate(idx)})
+        return ca.vertcat(*[parts[i] for i in range(self.p.numel())])
 
     def param_dict(self, values: Mapping[str, float] | None = None) -> dict[str, float]:
         return {n: float(v) for n, v in zip(self.param_names, self.param_vector(values))}
 
     # -- linear analysis ------------------------------------------------------
     def state_space(self, values: Mapping[str, float] | None = None) -> dict[str, np.ndarray]:
-        """Matrices A, B, L, C, D, E at the equilibrium (Jacobians of f and h)."""
+        """Matrices A, B, L, C, D, E at the equilibrium (Jacobians of f and h).
+
+        A nonlinear model is linearised at its static equilibrium (a warning
+        says so); at a kink (an asymmetric damper at rest) the slope is the
+        mean of the two one-sided slopes (``susopt.models.elements``)."""
+        if self.nonlinear and not getattr(self, "_linearised", False):
+            import warnings
+            self._linearised = True  # one line per model
+            warnings.warn(f"the {self.kind} model is nonlinear: modes, frequency responses, the dt "
+                          "stability check and LQR/MPC plants use its linearisation at the static "
+                          "equilibrium (kinks: mean of the one-sided slopes)", stacklevel=1)
         mats = self._state_space(np.zeros(self.x.numel()), np.zeros(self.u.numel()),
                                  np.zeros(self.w.numel()), self.param_vector(values))
         return {k: np.array(m, dtype=float) for k, m in zip("ABLCDE", mats)}

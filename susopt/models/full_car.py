@@ -48,6 +48,9 @@ VEHICLE_PARAMS = (
     Param("rear_tire_stiffness", 190000.0, "N/m", "tyre stiffness of one rear corner"),
     Param("front_tire_damping", 0.0, "N s/m", "tyre damping of one front corner", "nonnegative"),
     Param("rear_tire_damping", 0.0, "N s/m", "tyre damping of one rear corner", "nonnegative"),
+    Param("front_anti_roll_stiffness", 0.0, "N m/rad", "front anti-roll bar: roll moment per rad of "
+          "(left − right compression)/track", "nonnegative"),
+    Param("rear_anti_roll_stiffness", 0.0, "N m/rad", "rear anti-roll bar roll stiffness", "nonnegative"),
 )
 SEAT_PARAMS = (
     Param("seat_mass", 80.0, "kg", "seat and occupant mass"),

@@ -160,6 +160,9 @@ def vehicle(kind: str, params: tuple[Param, ...], corners: tuple[Corner, ...], r
         tire_force.append(P[f"{a}_tire_stiffness"] * (zr - zw) + P[f"{a}_tire_damping"] * (vr - vw))
         V += 0.5 * P[f"{a}_spring_stiffness"] * travel[-1] ** 2 + 0.5 * P[f"{a}_tire_stiffness"] * tire_def[-1] ** 2
         D += 0.5 * P[f"{a}_damping"] * travel_rate[-1] ** 2 + 0.5 * P[f"{a}_tire_damping"] * (vw - vr) ** 2
+    if roll:  # anti-roll bars: ½ k_roll ((travel_left − travel_right)/track)² per axle
+        for axle, left, right in (("front", 0, 1), ("rear", 2, 3)):
+            V += 0.5 * P[f"{axle}_anti_roll_stiffness"] * ((travel[left] - travel[right]) / P[f"{axle}_track"]) ** 2
     if seat:
         seat_travel = q[-1] - point(q, P["seat_x"], P["seat_y"])
         V += 0.5 * P["seat_stiffness"] * seat_travel ** 2

@@ -1,0 +1,339 @@
+"""Nonlinear suspension force elements: tabulated and asymmetric dampers,
+progressive springs, bump and rebound stops, tyre lift-off.
+
+Sign conventions (SI units):
+
+- compression c (m) is positive in bump (wheel towards body) and measured
+  from the design position (c = 0); extension e = −c;
+- the damper velocity v (m/s) is the extension rate, positive in rebound;
+  the damper force is positive when it resists extension (tension);
+- spring, bump-stop and tyre forces are positive in compression.
+
+A table is an exact piecewise-linear function of its points, extended
+linearly beyond them with the end slopes (the bump and rebound stops give no
+force before their first point). It is written in the *ramp basis*
+
+    f(x) = y₀ + s₀ (x − x₀) + Σₖ (sₖ − sₖ₋₁) ramp(x − xₖ),   ramp(r) = (r + |r|)/2,
+
+so it is exact on every segment and costs one ``fabs`` per interior point in
+CasADi. CasADi differentiates ``fabs`` at 0 as ``sign(0) = 0``: the Jacobian
+at a breakpoint is the *average* of the two one-sided slopes. That is the
+slope a linearisation at a kink should use: for a small harmonic motion
+about the kink, the first-harmonic (describing-function) gain of a
+piecewise-linear element with slopes s₋ and s₊ is exactly (s₋ + s₊)/2, so
+modes, frequency responses and LQR/MPC plants of an asymmetric damper at
+rest use the mean of its rebound and compression slopes.
+
+:func:`parse` reads the element tables of ``[model]`` (``spring``,
+``damper``, ``bump_stop``, ``rebound_stop`` — with ``front_``/``rear_``
+prefixes on the half and full car — and ``tire``) into :class:`Group`
+objects; their tunable keys become model parameters with dotted names
+(``damper.rebound``, ``front_damper.rebound_scale``,
+``bump_stop.clearance_shift``, …).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .base import Param
+
+VEHICLES = ("quarter_car", "half_car", "full_car")
+"""Model kinds that take force elements."""
+
+KINDS = {"spring": ("linear", "table"), "damper": ("linear", "asymmetric", "table")}
+"""Kinds of the spring and damper elements (``linear``: the model's own parameter)."""
+
+LINEAR_KEY = {"spring": "spring_stiffness", "damper": "damping"}
+"""The linear parameter each element replaces (with the axle prefix on half and full cars)."""
+
+ASYMMETRIC = (("rebound", "N s/m", "damper slope in rebound below the knee"),
+              ("compression", "N s/m", "damper slope in compression below the knee"),
+              ("knee_velocity", "m/s", "knee (blow-off) velocity of the digressive damper"),
+              ("rebound_high", "N s/m", "damper slope in rebound above the knee"),
+              ("compression_high", "N s/m", "damper slope in compression above the knee"))
+"""Keys of ``kind = "asymmetric"``: name, unit, description (the knee keys are optional together)."""
+
+
+def ramp(r):
+    """max(r, 0) as (r + |r|)/2: exact, with derivative 1/2 at r = 0 in CasADi."""
+    return 0.5 * (r + ca.fabs(r))
+
+
+@dataclass(frozen=True)
+class Curve:
+    """Points (x, y) of a piecewise-linear table, x strictly increasing.
+
+    ``floor`` (stops): zero before the first point, which must carry zero
+    force; otherwise the first segment extends to the left.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    floor: bool = False
+
+    @property
+    def slopes(self) -> np.ndarray:
+        return np.diff(self.y) / np.diff(self.x)
+
+    def expression(self, q, shift=0.0):
+        """f(q − shift) as a CasADi expression (ramp basis, see the module docstring)."""
+        x, y, s = self.x, self.y, self.slopes
+        r = q - shift
+        if self.floor:
+            out = s[0] * ramp(r - x[0])
+        else:
+            out = y[0] + s[0] * (r - x[0])
+        for k in range(1, len(x) - 1):
+            out = out + (s[k] - s[k - 1]) * ramp(r - x[k])
+        return out
+
+    def breakpoints(self, shift=0.0) -> list:
+        return [float(v) + shift for v in self.x]
+
+    def __call__(self, q) -> np.ndarray:
+        """Numeric value at ``q`` (array), the same function as :meth:`expression`."""
+        q = np.asarray(q, dtype=float)
+        out = np.interp(q, self.x, self.y)
+        s = self.slopes
+        below, above = q < self.x[0], q > self.x[-1]
+        out = np.where(below, 0.0 if self.floor else self.y[0] + s[0] * (q - self.x[0]), out)
+        return np.where(above, self.y[-1] + s[-1] * (q - self.x[-1]), out)
+
+
+@dataclass
+class Element:
+    """One force element of a corner group: ``role`` spring | damper |
+    bump_stop | rebound_stop, ``kind`` linear | asymmetric | table, its
+    ``curve`` (tables) and the ``params`` it adds to the model."""
+
+    role: str
+    kind: str
+    curve: Curve | None = None
+    params: tuple[Param, ...] = ()
+
+
+@dataclass
+class Group:
+    """The force elements of one corner group (``prefix`` "" on the quarter
+    car, "front"/"rear" on the half and full car) and the tyre lift-off flag."""
+
+    prefix: str
+    elements: dict[str, Element] = field(default_factory=dict)
+    lift_off: bool = False
+
+    def name(self, role: str) -> str:
+        """Config table / parameter prefix of an element: ``damper`` or ``front_damper``."""
+        return f"{self.prefix}_{role}" if self.prefix else role
+
+    @property
+    def nonlinear(self) -> bool:
+        return self.lift_off or any(e.kind != "linear" for e in self.elements.values())
+
+    @property
+    def params(self) -> tuple[Param, ...]:
+        return tuple(q for e in self.elements.values() for q in e.params)
+
+    # -- forces ---------------------------------------------------------------------------
+    def spring(self, c, P, preload):
+        """Spring force (N, compressive) at compression c; a linear spring
+        carries ``preload`` (its static share of the weight) at c = 0."""
+        e = self.elements.get("spring")
+        if e is None or e.kind == "linear":
+            return preload + P[_key(self.prefix, LINEAR_KEY["spring"])] * c
+        return e.curve.expression(c)
+
+    def damper(self, v, P):
+        """Damper force (N, positive resisting extension) at extension rate v."""
+        e = self.elements.get("damper")
+        if e is None or e.kind == "linear":
+            return P[_key(self.prefix, LINEAR_KEY["damper"])] * v
+        n = self.name("damper")
+        if e.kind == "asymmetric":
+            cr, cc = P[f"{n}.rebound"], P[f"{n}.compression"]
+            force = cr * ramp(v) - cc * ramp(-v)
+            if f"{n}.knee_velocity" in P:
+                vk = P[f"{n}.knee_velocity"]
+                force += ((P[f"{n}.rebound_high"] - cr) * ramp(v - vk)
+                          - (P[f"{n}.compression_high"] - cc) * ramp(-v - vk))
+            return force
+        rebound, compression = _split_at_zero(e.curve)
+        return (P[f"{n}.rebound_scale"] * rebound.expression(v)
+                - P[f"{n}.compression_scale"] * compression.expression(-v))
+
+    def stop(self, role: str, c, P):
+        """Bump-stop force (compression c) or rebound-stop force (extension −c), N, ≥ 0."""
+        e = self.elements.get(role)
+        if e is None:
+            return ca.SX(0)
+        q = c if role == "bump_stop" else -c
+        return e.curve.expression(q, P[f"{self.name(role)}.clearance_shift"])
+
+    def corner_force(self, c, P, preload):
+        """Static force (N, compressive) of spring and stops at compression c."""
+        return self.spring(c, P, preload) + self.stop("bump_stop", c, P) - self.stop("rebound_stop", c, P)
+
+    def breakpoints(self, P) -> list:
+        """Compressions (m, SX) where the static corner force has a kink."""
+        points = []
+        spring = self.elements.get("spring")
+        if spring is not None and spring.kind == "table":
+            points += spring.curve.breakpoints()
+        for role, sign in (("bump_stop", 1.0), ("rebound_stop", -1.0)):
+            e = self.elements.get(role)
+            if e is not None:
+                shift = P[f"{self.name(role)}.clearance_shift"]
+                points += [sign * (x + shift) for x in e.curve.x]
+        return points
+
+
+def _key(prefix: str, name: str) -> str:
+    return f"{prefix}_{name}" if prefix else name
+
+
+def _split_at_zero(curve: Curve) -> tuple[Curve, Curve]:
+    """A damper table through (0, 0) as two stop-like curves: rebound force
+    of v ≥ 0 and compression force (positive) of −v ≥ 0, each zero before 0."""
+    x, y = curve.x, curve.y
+    if 0.0 not in x:  # a point on a segment does not change the function
+        k = np.searchsorted(x, 0.0)
+        x, y = np.insert(x, k, 0.0), np.insert(y, k, 0.0)
+    k = int(np.flatnonzero(x == 0.0)[0])
+    rebound = Curve(x[k:], y[k:], floor=True) if k < len(x) - 1 else None
+    compression = Curve(-x[k::-1], -y[k::-1], floor=True) if k > 0 else None
+    s = curve.slopes
+    if rebound is None:  # no point above 0: the last slope extends
+        rebound = Curve(np.array([0.0, 1.0]), np.array([0.0, s[-1]]), floor=True)
+    if compression is None:
+        compression = Curve(np.array([0.0, 1.0]), np.array([0.0, s[0]]), floor=True)
+    return rebound, compression
+
+
+# -- inverse of a monotone piecewise-linear function (static equilibrium) ------------------------
+def inverse(force, target, points):
+    """c with force(c) = target, for ``force`` a strictly increasing
+    piecewise-linear function (callable on SX) with kinks only at ``points``
+    (SX or floats, any order): exact and differentiable (CasADi SX).
+
+    The segment holding the solution lies between the largest point with
+    force <= target and the smallest with force > target; from its midpoint
+    c_m one Newton step c_m + (target − force(c_m))/force'(c_m) is exact, and
+    so are its derivatives (the result does not depend on c_m within the
+    segment)."""
+    c = ca.SX.sym("c")
+    slope = ca.jacobian(force(c), c)
+    if not points:
+        mid = ca.SX(0)
+    else:
+        big = 1e6
+        values = [force(b) for b in points]
+        lo = hi = None
+        for b, v in zip(points, values):
+            lo_b, hi_b = ca.if_else(v <= target, b, -big), ca.if_else(v > target, b, big)
+            lo = lo_b if lo is None else ca.fmax(lo, lo_b)
+            hi = hi_b if hi is None else ca.fmin(hi, hi_b)
+        first, last = points[0], points[0]
+        for b in points[1:]:
+            first, last = ca.fmin(first, b), ca.fmax(last, b)
+        mid = ca.if_else(lo <= -big, first - 1.0, ca.if_else(hi >= big, last + 1.0, 0.5 * (lo + hi)))
+    return mid + (target - force(mid)) / ca.substitute(slope, c, mid)
+
+
+# -- parsing -------------------------------------------------------------------------------------
+def group_names(kind: str) -> tuple[str, ...]:
+    """Corner-group prefixes of a vehicle model kind."""
+    return ("",) if kind == "quarter_car" else ("front", "rear")
+
+
+def parse(table, kind: str) -> list[Group]:
+    """The corner groups of the ``[model]`` table ``table`` (a
+    :class:`susopt.config.Table`) for the vehicle ``kind``; element tables
+    are marked used. Raises the table's ConfigError on bad input."""
+    tire = table.table("tire")
+    lift_off = tire.get("lift_off", False, "bool")
+    tire.finish()
+    params = table.data.get("params", {}) if isinstance(table.data.get("params", {}), dict) else {}
+    groups = []
+    for prefix in group_names(kind):
+        group = Group(prefix, lift_off=lift_off)
+        for role in ("spring", "damper", "bump_stop", "rebound_stop"):
+            name = group.name(role)
+            if name not in table:
+                continue
+            element = _element(table.table(name), role, name)
+            linear = LINEAR_KEY.get(role)
+            if linear and element.kind != "linear" and _key(prefix, linear) in params:
+                raise table.error(f"params.{_key(prefix, linear)}",
+                                  f"given both here and as the {element.kind} [model.{name}]: "
+                                  "remove one of them")
+            group.elements[role] = element
+        groups.append(group)
+    return groups
+
+
+def _element(t, role: str, name: str) -> Element:
+    kind = t.get("kind", "linear" if role in KINDS else "table", "str",
+                 choices=KINDS.get(role, ("table",)))
+    if kind == "linear":
+        t.finish()
+        return Element(role, kind)
+    if kind == "asymmetric":
+        return Element(role, kind, params=_asymmetric(t, name))
+    axis = {"spring": "compression", "damper": "velocity", "bump_stop": "compression",
+            "rebound_stop": "extension"}[role]
+    x, y = t.get(axis, kind="list[float]"), t.get("force", kind="list[float]")
+    if len(x) != len(y):
+        raise t.error("force", f"needs one value per {axis} point ({len(x)}), got {len(y)}")
+    if len(x) < 2:
+        raise t.error(axis, f"needs at least two points, got {len(x)}")
+    x, y = np.array(x), np.array(y)
+    steps = np.diff(x)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise t.error(axis, f"points must increase strictly; point {k + 1} ({x[k + 1]!r}) "
+                      f"does not exceed point {k} ({x[k]!r})")
+    params: tuple[Param, ...] = ()
+    if role == "spring":
+        if np.any(np.diff(y) <= 0):
+            raise t.error("force", "a spring's force must increase strictly with compression")
+    elif role == "damper":
+        if np.any(np.diff(y) < 0):
+            raise t.error("force", "a damper table must be monotone (force non-decreasing with velocity)")
+        f0 = float(np.interp(0.0, x, y)) if x[0] <= 0.0 <= x[-1] else np.nan
+        if not (x[0] <= 0.0 <= x[-1]) or abs(f0) > 1e-9 * max(np.abs(y).max(), 1.0):
+            raise t.error("force", "a damper table must pass through (0, 0) (zero force at zero velocity)")
+        params = (Param(f"{name}.rebound_scale", 1.0, "–", "scale of the damper force in rebound"),
+                  Param(f"{name}.compression_scale", 1.0, "–", "scale of the damper force in compression"))
+    else:
+        if y[0] != 0.0:
+            raise t.error("force", f"the first point of a stop must carry zero force, got {y[0]!r}")
+        if np.any(np.diff(y) < 0):
+            raise t.error("force", "a stop's force must not decrease")
+        params = (Param(f"{name}.clearance_shift", 0.0, "m", f"shift of the {role.replace('_', ' ')} "
+                        f"table along {axis}", None),)
+    t.finish(["kind"])
+    return Element(role, kind, Curve(x, y, floor=role in ("bump_stop", "rebound_stop")), params)
+
+
+def _asymmetric(t, name: str) -> tuple[Param, ...]:
+    """Parameters of ``kind = "asymmetric"`` with their config values as defaults."""
+    def slope(v):
+        return None if v >= 0 else f"must be >= 0 (a damper slope cannot be negative), got {v!r}"
+
+    values = {"rebound": t.get("rebound", check=slope), "compression": t.get("compression", check=slope)}
+    knee = [k for k in ("knee_velocity", "rebound_high", "compression_high") if k in t]
+    if knee and len(knee) != 3:
+        missing = [k for k in ("knee_velocity", "rebound_high", "compression_high") if k not in knee]
+        raise t.error(missing[0], "missing: the knee keys knee_velocity, rebound_high and "
+                      "compression_high go together")
+    if knee:
+        values["knee_velocity"] = t.get("knee_velocity", check=lambda v: None if v > 0 else
+                                        f"must be > 0, got {v!r}")
+        values["rebound_high"] = t.get("rebound_high", check=slope)
+        values["compression_high"] = t.get("compression_high", check=slope)
+    t.finish(["kind"])
+    return tuple(Param(f"{name}.{key}", values[key], unit, desc, "positive" if key == "knee_velocity"
+                       else "nonnegative") for key, unit, desc in ASYMMETRIC if key in values)
