@@ -176,6 +176,20 @@ class Group:
         """Static force (N, compressive) of spring and stops at compression c."""
         return self.spring(c, P, preload) + self.stop("bump_stop", c, P) - self.stop("rebound_stop", c, P)
 
+    def kinks(self, c, v, P) -> list:
+        """Expressions of compression c and extension rate v whose zeros are
+        the kinks of this group's forces (for reference solvers' events)."""
+        out = [c - b for b in self.breakpoints(P)]
+        damper = self.elements.get("damper")
+        if damper is not None and damper.kind == "table":
+            out += [v - x for x in damper.curve.x[1:-1]] + ([v] if 0.0 not in damper.curve.x[1:-1] else [])
+        elif damper is not None and damper.kind == "asymmetric":
+            out.append(v)
+            n = self.name("damper")
+            if f"{n}.knee_velocity" in P:
+                out += [v - P[f"{n}.knee_velocity"], v + P[f"{n}.knee_velocity"]]
+        return out
+
     def breakpoints(self, P) -> list:
         """Compressions (m, SX) where the static corner force has a kink."""
         points = []

@@ -100,11 +100,13 @@ def build(kind: str, groups: list[Group], **options) -> Model:
         return out
 
     loads = _design_loads(kind, corners, P, seat)
+    kinks: list = []  # filled by forces(): zeros of these are the kinks of the right-hand side
 
     def forces(qa, va, u, w):
         """Generalised forces (gravity, elements, tyres) and the corner quantities."""
         V = GRAVITY * sum(mass[i] * qa[i] for i in range(n) if i == 0 or i >= nb)
         comp, rate, out, Q = [], [], [], ca.SX.zeros(n)
+        kinks.clear()
         for i, c in enumerate(corners):
             comp.append(qa[nb + i] - point(qa, c))
             rate.append(va[nb + i] - point(va, c))
@@ -115,10 +117,10 @@ def build(kind: str, groups: list[Group], **options) -> Model:
             damper = g.damper(-rate[i], P)
             kt, ct = P[_p(c.axle, "tire_stiffness")], P[_p(c.axle, "tire_damping")]
             zr, vr = w[2 * i], w[2 * i + 1]
-            tire = kt * (zr - qa[nb + i]) + ct * (vr - va[nb + i])
-            if g.lift_off:
-                tire = ca.fmax(tire, 0)
+            contact = kt * (zr - qa[nb + i]) + ct * (vr - va[nb + i])
+            tire = ca.fmax(contact, 0) if g.lift_off else contact
             F = spring + bump - rebound - damper + u[i]
+            kinks.extend(g.kinks(ci, -rate[i], P) + ([contact] if g.lift_off else []))
             Q -= ca.jacobian(ci, q).T * F  # comp is linear in qa = q + qs
             Q[nb + i] += tire
             out.append({"spring_force": spring, "damper_force": damper, "bump_stop_force": bump,
@@ -135,6 +137,7 @@ def build(kind: str, groups: list[Group], **options) -> Model:
 
     # dynamics in the deviation q from the static equilibrium: qa = q + qs
     Q, corner_out = forces(q + qs, qd, u, w)
+    kink_exprs = ca.vertcat(*kinks)
     qdd = ca.vertcat(*[Q[i] / mass[i] for i in range(n)])
     static = _static(kind, corners, groups, p, P, q, u, w, forces, loads, point, seat)
 
@@ -187,6 +190,7 @@ def build(kind: str, groups: list[Group], **options) -> Model:
     model.statics = ca.Function("statics", [p], [at_rest[1], at_rest[2], ca.vertcat(*qs_tire),
                                                  ca.mmax(ca.fabs(at_rest[0])) / weight],
                                 ["p"], ["spring_compression", "spring_force", "tire_load", "residual"])
+    model.kinks = ca.Function("kinks", [x, u, w, p], [kink_exprs], ["x", "u", "w", "p"], ["g"])
     v = ca.SX.sym("v")
     model.damper_curve = {a: ca.Function(f"damper{a}", [v, p], [g.damper(v, P)]) for a, g in groups.items()}
     model.corners = tuple(c.name for c in corners)
