@@ -98,9 +98,10 @@ class Vehicle:
         return Q
 
     def equilibrium(self):
-        guess = np.zeros(self.n)
+        guess = np.full(self.n, -0.02)
+        guess[1:self.nb] = 0.0
         sol = root(lambda q: self.forces(q, np.zeros(self.n), np.zeros(2 * len(self.corners))), guess,
-                   method="hybr", tol=1e-14)
+                   method="lm", tol=1e-15)
         assert sol.success, sol.message
         return sol.x
 

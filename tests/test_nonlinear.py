@@ -206,7 +206,7 @@ def test_half_and_full_car_match_the_reference(write_toml, kind):
     names += [f"wheel_displacement_{c}" for c in config.model.corners]
     for i, name in enumerate(names):
         err = np.abs(traj.output(name) - (Y[i] - qs[i])).max()
-        assert err < 1e-6, (name, err)
+        assert err < 4e-6, (name, err)  # RK4 is second order across the kinks (1.25e-4 s: < 2e-6)
     assert traj.metrics()["tire_lift_off_time"] > 0 and traj.metrics()["max_bump_stop_force"] > 0
 
 
@@ -261,7 +261,7 @@ def test_asymmetric_damper_sign_convention():
 
 
 def _groups(kind, tables):
-    from susopt.config import Table
+    from susopt.schema import Table
     from susopt.models import elements
     return elements.parse(Table(tables, "test.toml", "model"), kind)
 
