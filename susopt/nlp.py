@@ -63,7 +63,7 @@ def sensitivity_step(model: Model, n_z: int, outputs: list[int], method: str = "
     eps = ca.SX.sym("eps", nz)
     quad = ca.kron(eps, eps)  # entry a·n_z + b = ε_a ε_b; T is symmetric in (a, b)
     x_eps = x + ca.mtimes(S, eps) + 0.5 * ca.mtimes(T, quad)
-    p_eps = p + ca.mtimes(D, eps)
+    p_eps = model.complete(p + ca.mtimes(D, eps))  # derived parameters (static equilibrium) follow p
     w_eps, wg_eps = (w + ca.mtimes(R, eps), wg + ca.mtimes(Rg, eps)) if road else (w, wg)
     nxt = _taylor(step(x_eps, u, w_eps, p_eps, h), eps)
     state = ca.vertcat(x, ca.vec(S), ca.vec(T))

@@ -79,6 +79,21 @@ def every(*checks) -> Callable[[Any], str | None]:
 
 # -- the reader -----------------------------------------------------------------------
 
+def join_dotted(data: dict, names) -> dict:
+    """``data`` with TOML's dotted keys joined back: ``damper.rebound_scale =
+    [..]`` arrives as {"damper": {"rebound_scale": [..]}}; nested tables whose
+    joined key starts one of ``names`` (e.g. model parameters) become one key
+    ``"damper.rebound_scale"``. Other keys are kept as they are."""
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and key not in names and any(n.startswith(key + ".") for n in names):
+            for sub, inner in join_dotted({f"{key}.{k}": v for k, v in value.items()}, names).items():
+                out[sub] = inner
+        else:
+            out[key] = value
+    return out
+
+
 class Table:
     """Reader of one TOML table that knows its key path and the keys used.
 

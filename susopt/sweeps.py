@@ -50,7 +50,7 @@ import pandas as pd
 
 from . import io
 from . import metrics as _metrics
-from .schema import Table, hint
+from .schema import Table, hint, join_dotted
 from .batch import LANE_BUDGET, MAX_LANES, Contexts, Kernel
 from .sampling import (METHODS, Grid, LatinHypercube, OneAtATime, Plan, SobolPlan, Variable,
                        sobol_indices)
@@ -131,6 +131,7 @@ def parse(table: Table, config) -> SweepSpec:
             raise table.error("metrics", f"{why}: {name!r}{suggestion}; available: {', '.join(available)}")
     ranged = method in ("lhs", "sobol")
     vtable = table.table("variables", required=True)
+    vtable.data = join_dotted(vtable.data, model.param_names)  # damper.rebound_scale = [..]
     if not vtable.data:
         raise vtable.error("", "needs at least one variable (a model parameter)")
     variables = []
@@ -231,7 +232,7 @@ class Sweep:
         """Full parameter vectors (n × n_p) of designs ``rows``."""
         P = np.tile(self.base, (len(rows), 1))
         P[:, self.columns] = rows
-        return P
+        return self.config.model.complete(P)  # derived parameters (static equilibrium) per design
 
     def evaluate(self, rows: np.ndarray) -> np.ndarray:
         """Metric values (n × n_metrics) of the designs ``rows`` (n × n_variables)."""

@@ -32,7 +32,7 @@ import numpy as np
 
 from . import metrics as _metrics
 from . import nlp as _nlp
-from .schema import hint
+from .schema import hint, join_dotted
 from .errors import SolverError
 
 from .problem import CONVERGED, FEASIBILITY, Problem, ScenarioProblem
@@ -133,6 +133,7 @@ def parse(table, config) -> Spec:
     if isinstance(sub.data.get("road"), dict):  # road.height = [...] unquoted: a TOML dotted key
         flat = {k: v for k, v in sub.data.items() if k != "road"}
         sub = Table({**flat, **{f"road.{k}": v for k, v in sub.data["road"].items()}}, sub.file, sub.path)
+    sub.data = join_dotted(sub.data, model.param_names)  # damper.rebound_scale = [..]
     variables = {}
     for name in sub.data:
         if name.startswith(control_tuning.PREFIX):

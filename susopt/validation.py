@@ -158,29 +158,62 @@ def _recursion(phi: np.ndarray, forcing: np.ndarray, x0: np.ndarray) -> np.ndarr
 
 def variable_step(model, params, excitation, t: np.ndarray) -> np.ndarray:
     """States at ``t`` by SciPy's DOP853 (rtol :data:`REFERENCE_RTOL`),
-    restarted at every non-smooth point of the excitation."""
+    restarted at every non-smooth point of the excitation and, for nonlinear
+    models, at every kink of their force elements (``model.kinks``: table
+    points, damper zero and knee velocities, tyre lift-off), located as
+    terminal events; after each restart a step of :data:`KINK_SKIP` s is taken
+    without events (the kink just crossed is still at zero)."""
     pvec = model.param_vector(params)
     u0 = np.zeros(model.u.numel())
 
     def rhs(time, x):
         w = model.excitation_samples(excitation, np.array([time]), params)[:, 0]
         return np.array(model.f(x, u0, w, pvec)).ravel()
+
+    kinks = getattr(model, "kinks", None)
+
+    def kink_values(time, x):
+        w = model.excitation_samples(excitation, np.array([time]), params)[:, 0]
+        return np.array(kinks(x, u0, w, pvec)).ravel()
+
+    def event(j):
+        def g(time, x):
+            return kink_values(time, x)[j]
+        g.terminal = True
+        return g
+
     cuts = [b for b in excitation.breakpoints if 0 < b < t[-1]]
     edges = [0.0, *cuts, t[-1]]
     x = model.initial_state
     states = np.empty((len(model.states), len(t)))
     scale = max(abs(excitation.height), np.abs(x).max(), 1e-3)
+    opts = dict(method="DOP853", rtol=REFERENCE_RTOL, atol=REFERENCE_RTOL * scale * 1e-2, dense_output=True)
     for a, b in zip(edges[:-1], edges[1:]):
-        sel = (t >= a) & (t <= b)
-        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=REFERENCE_RTOL,
-                        atol=REFERENCE_RTOL * scale * 1e-2, t_eval=t[sel], dense_output=False)
-        if not sol.success:
-            raise RuntimeError(f"reference solver failed: {sol.message}")
-        states[:, sel] = sol.y
-        end = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=REFERENCE_RTOL,
-                        atol=REFERENCE_RTOL * scale * 1e-2, t_eval=[b]) if sol.t[-1] != b else sol
-        x = end.y[:, -1]
+        t0 = a
+        while t0 < b:
+            events = []
+            if kinks is not None:
+                live = np.flatnonzero(kink_values(t0, x))  # kinks exactly at zero (rest) are not events
+                events = [event(int(j)) for j in live]
+            sol = solve_ivp(rhs, (t0, b), x, events=events or None, **opts)
+            if not sol.success:
+                raise RuntimeError(f"reference solver failed: {sol.message}")
+            t1 = sol.t[-1]
+            sel = (t >= t0) & (t <= t1)
+            if sel.any():
+                states[:, sel] = sol.sol(t[sel])
+            x, t0 = sol.y[:, -1], t1
+            if kinks is not None and t0 < b:
+                skip = solve_ivp(rhs, (t0, min(t0 + KINK_SKIP, b)), x, **opts)
+                sel = (t > t0) & (t <= skip.t[-1])
+                if sel.any():
+                    states[:, sel] = skip.sol(t[sel])
+                x, t0 = skip.y[:, -1], skip.t[-1]
     return states
+
+
+KINK_SKIP = 1e-9
+"""Event-free step (s) after a kink of a nonlinear model's right-hand side."""
 
 
 def _outputs(model, params, excitation, t, states) -> np.ndarray:
@@ -245,10 +278,24 @@ def run(config, levels: int = LEVELS, progress=None) -> dict:
         summary[method] = {"observed_order": order, "expected_order": ORDER[method],
                            "fit_dt": [float(dts[i]) for i in used],
                            "errors": {f"{dt:.6g}": e for dt, e in zip(dts, errors)}}
+        at = [e for dt, e in zip(dts, errors) if abs(dt / config.dt - 1) < 1e-9]
+        summary[method]["error_at_dt"] = at[0] if at else None
+        if hasattr(config.model, "kinks"):
+            summary[method]["slope_all"] = _slope_all(dts, errors, 10 * ref_error)
     return {"reference": ref_name, "reference_error": ref_error, "model": config.model.kind, "excitation": config.excitation.kind,
             "t_end": config.t_end, "dt": [float(d) for d in dts], "methods": summary,
             "breakpoints_on_grid": on_grid(config.excitation.breakpoints, config.dt),
             "table": pd.DataFrame(rows)}
+
+
+def _slope_all(dts, errors, floor: float) -> float:
+    """Least-squares slope of log(error) against log(dt) over every step whose
+    error lies above ``floor``: the honest order of a model with kinks, whose
+    error ratios between halvings scatter (a step straddling a kink of the
+    right-hand side has a local error of second order in dt)."""
+    dts, errors = np.asarray(dts), np.asarray(errors)
+    keep = errors > floor
+    return float(np.polyfit(np.log(dts[keep]), np.log(errors[keep]), 1)[0]) if keep.sum() >= 2 else float("nan")
 
 
 def plot(result: dict):
@@ -315,5 +362,10 @@ def cli(config, out, args) -> int:
     for method, info in result.methods.items():
         print(f"{method}: observed order {info['observed_order']:.3f} "
               f"(expected {info['expected_order']}), reference: {result.reference}")
+        if "slope_all" in info:
+            at = info["error_at_dt"]
+            print(f"{method}: slope over all steps {info['slope_all']:.3f} (kinks of the force elements "
+                  f"lower the order); error at dt = {config.dt:g} s: "
+                  + (f"{at:.3e} m" if at is not None else "not in the ladder"))
     print(f"wrote {out}/validation.csv, validation.json, validation.png", file=sys.stderr)
     return 0
