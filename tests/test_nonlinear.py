@@ -337,3 +337,20 @@ def test_bad_element_input_exits_2_naming_the_key(write_toml, run_cli, tables, k
     lines = [line for line in err.splitlines() if "error" in line]
     assert len(lines) == 1 and f": {key}:" in lines[0] and problem in lines[0], err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("name", ["bmw_e90_front_corner", "hmmwv_front_corner"])
+def test_shipped_vehicle_corners_load_and_sit_at_their_static_equilibrium(name):
+    from pathlib import Path
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        config = load(Path(__file__).parent.parent / "configs" / f"{name}.toml")
+    static = config.model.static_report
+    weight = config.params["sprung_mass"] * G
+    assert static["tire_load"] == pytest.approx(weight + config.params["unsprung_mass"] * G, rel=1e-12)
+    if name == "bmw_e90_front_corner":  # linear spring 29770 N/m with 5600 N at the design position
+        assert static["spring_compression"] == pytest.approx((weight - 5600.0) / 29770.0, abs=1e-12)
+    else:  # the Chrono HMMWV table (at the wheel) carries the corner weight
+        c = static["spring_compression"]
+        curve = config.model.groups[""].elements["spring"].curve
+        assert curve(c) - weight == pytest.approx(0.0, abs=1e-8)
