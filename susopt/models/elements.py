@@ -79,16 +79,26 @@ class Curve:
     def slopes(self) -> np.ndarray:
         return np.diff(self.y) / np.diff(self.x)
 
-    def expression(self, q, shift=0.0):
-        """f(q − shift) as a CasADi expression (ramp basis, see the module docstring)."""
+    def expression(self, q, shift=0.0, absolute=None):
+        """f(q − shift) as a CasADi expression: the ramp basis of the module
+        docstring regrouped as α + β r + Σₖ γₖ |r − xₖ| (r = q − shift; four
+        operations per kink). ``absolute`` may map a kink xₖ to a ready
+        |r − xₖ| expression (shared between curves)."""
         x, y, s = self.x, self.y, self.slopes
-        r = q - shift
+        kinks = list(range(0 if self.floor else 1, len(x) - 1))
+        jumps = {k: (s[k] - (s[k - 1] if k > 0 else 0.0)) for k in kinks}
         if self.floor:
-            out = s[0] * ramp(r - x[0])
+            alpha, beta = 0.0, 0.0
         else:
-            out = y[0] + s[0] * (r - x[0])
-        for k in range(1, len(x) - 1):
-            out = out + (s[k] - s[k - 1]) * ramp(r - x[k])
+            alpha, beta = y[0] - s[0] * x[0], s[0]
+        alpha -= sum(0.5 * jumps[k] * x[k] for k in kinks)
+        beta += sum(0.5 * jumps[k] for k in kinks)
+        r = q - shift
+        out = alpha + beta * r if (alpha or beta) else ca.SX(0)
+        for k in kinks:
+            term = (absolute or {}).get(float(x[k]))
+            term = ca.fabs(r - x[k]) if term is None else term
+            out = out + 0.5 * jumps[k] * term
         return out
 
     def breakpoints(self, shift=0.0) -> list:
@@ -161,8 +171,9 @@ class Group:
                           - (P[f"{n}.compression_high"] - cc) * ramp(-v - vk))
             return force
         rebound, compression = _split_at_zero(e.curve)
-        return (P[f"{n}.rebound_scale"] * rebound.expression(v)
-                - P[f"{n}.compression_scale"] * compression.expression(-v))
+        shared = {0.0: ca.fabs(v)}  # |v| serves both halves
+        return (P[f"{n}.rebound_scale"] * rebound.expression(v, absolute=shared)
+                - P[f"{n}.compression_scale"] * compression.expression(-v, absolute=shared))
 
     def stop(self, role: str, c, P):
         """Bump-stop force (compression c) or rebound-stop force (extension −c), N, ≥ 0."""

@@ -37,7 +37,7 @@ import numpy as np
 
 from . import full_car, half_car, quarter_car
 from .base import GRAVITY, Model, Param, symbols
-from .elements import LINEAR_KEY, Group, inverse
+from .elements import LINEAR_KEY, Group, inverse, ramp
 from .lagrange import Corner
 
 NEWTON_STEPS = 4
@@ -118,7 +118,7 @@ def build(kind: str, groups: list[Group], **options) -> Model:
             kt, ct = P[_p(c.axle, "tire_stiffness")], P[_p(c.axle, "tire_damping")]
             zr, vr = w[2 * i], w[2 * i + 1]
             contact = kt * (zr - qa[nb + i]) + ct * (vr - va[nb + i])
-            tire = ca.fmax(contact, 0) if g.lift_off else contact
+            tire = ramp(contact) if g.lift_off else contact  # max(0, ·), exact, SIMD-friendly
             F = spring + bump - rebound - damper + u[i]
             kinks.extend(g.kinks(ci, -rate[i], P) + ([contact] if g.lift_off else []))
             Q -= ca.jacobian(ci, q).T * F  # comp is linear in qa = q + qs
