@@ -238,7 +238,7 @@ def test_two_point_tables_reproduce_the_linear_model(write_toml):
     config, traj = _run(write_toml(LINEAR_TABLES.format(lo=w - 1600.0, hi=w + 1600.0)))
     lin = build("quarter_car")
     from susopt.roads import make
-    from susopt.simulate import Simulation
+    from susopt.simulation import Simulation
     ref = Simulation(lin, make("bump", height=0.05, length=2.0, speed=10.0, start=0.5), 3.0, 1e-3).run()
     for name in ("body_displacement", "wheel_displacement", "suspension_travel", "body_acceleration"):
         scale = max(np.abs(ref.output(name)).max(), 1.0)
