@@ -4,10 +4,12 @@ Quarter car (configs/quarter_car.toml: 5 s at 1 ms over the 5 cm bump), a Latin
 hypercube of spring stiffness (8–60 kN/m) and damping (0.3–6 kN s/m), metrics
 peak_displacement, settling_time and rms_acceleration.
 
-- susopt: ``susopt.sweeps.run`` with ``--workers`` threads, streaming the chunks
-  to part files and merging sweep.csv (the rate counts the evaluation and the
-  streaming; the one-off build/compile, the merge, sensitivities and plots are
-  reported separately). Also the kernel alone (no metrics).
+- susopt, the whole command: ``python -m susopt.cli sweep CONFIG --workers N``
+  in a fresh process (startup, config checks, kernel build from the warm
+  compile cache, metrics, checkpoint parts, sensitivities, CSV, JSON and
+  plots); the headline ratio is its designs per wall-clock second against
+  SciPy. Also ``susopt.sweep`` in this process (evaluation only) and
+  the kernel alone (no metrics).
 - SciPy: what a user writes without susopt: per design, ``solve_ivp`` RK45 with
   ``max_step = dt`` (to resolve the 0.2 s bump; as in bench_simulate.py),
   ``t_eval`` on the same 1 ms grid, the plain-Python right-hand side of
@@ -21,6 +23,8 @@ shared: rates are noisy; run it twice. Run: ``python benchmarks/bench_sweep.py``
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import tempfile
 import textwrap
 import time
@@ -87,10 +91,14 @@ def main():
         kernel_rate = reps * kernel.capacity / (time.perf_counter() - t0)
         del kernel_sweep
 
+        result = sweeps.sweep(config, workers=args.workers)
+        frame = result.to_frame()
+        cli = [sys.executable, "-m", "susopt.cli", "sweep", str(config.path), "--out", str(tmp / "cli"),
+               "--workers", str(args.workers)]
+        subprocess.run(cli, check=True, capture_output=True)  # warm the compile cache and the OS file cache
         t0 = time.perf_counter()
-        result = sweeps.run(config, tmp / "out", workers=args.workers, progress=False)
+        subprocess.run(cli, check=True, capture_output=True)
         total = time.perf_counter() - t0
-        frame = result.frame
 
         spec = sweeps.section(config)
         rows = spec.plan.rows(0, args.scipy_runs)
@@ -101,19 +109,21 @@ def main():
             ref = np.array([scipy_metrics(config, t, k, c) for k, c in rows])
             scipy_time = time.perf_counter() - t0
     scipy_rate = args.scipy_runs / scipy_time
-    ours = frame[spec.metrics].to_numpy()[:args.scipy_runs]
+    ours = frame[spec.metrics[:3]].to_numpy()[:args.scipy_runs]  # the three SciPy computes
     ok = np.isfinite(ref) & np.isfinite(ours)
     diff = np.abs(ours - ref)[ok[:, 0]]
     print(f"quarter car, 5 s at 1 ms ({len(t) - 1} RK4 steps), {args.designs:,} designs, "
           f"{args.workers} worker thread(s), lanes {kernel.lanes}, {kernel.K} steps per compiled block")
     print(f"susopt build + compile (once):       {build:8.2f} s")
     print(f"susopt kernel alone (no metrics):    {kernel_rate:10,.0f} designs/s")
-    print(f"susopt sweep (kernel + metrics + CSV streaming): {result.rate:10,.0f} designs/s "
-          f"({result.computed:,} designs in {result.elapsed:.2f} s; run() total incl. merge, "
-          f"sensitivity, plots {total:.2f} s)")
+    print(f"susopt.sweep (kernel + metrics):        {result.rate:10,.0f} designs/s "
+          f"({result.computed:,} designs in {result.elapsed:.2f} s)")
+    print(f"whole `susopt sweep` command:        {args.designs / total:10,.0f} designs/s "
+          f"({total:.2f} s wall incl. startup, checks, build, CSV, sensitivities, plots)")
     print(f"scipy solve_ivp RK45 loop ({args.scipy_runs} runs, extrapolated): {scipy_rate:10.2f} designs/s "
           f"({args.designs / scipy_rate / 60:.1f} min for {args.designs:,})")
-    print(f"speed-up: {result.rate / scipy_rate:,.0f} x (target >= 1500 x)")
+    print(f"speed-up, whole command: {args.designs / total / scipy_rate:,.0f} x (target >= 1500 x); "
+          f"evaluation only: {result.rate / scipy_rate:,.0f} x")
     print("max |susopt - scipy| over the first designs: peak_displacement "
           f"{diff[:, 0].max():.2e} m, settling_time {np.nanmax(diff[:, 1]):.2e} s, "
           f"rms_acceleration {diff[:, 2].max():.2e} m/s² (RK45 tolerance-limited)")

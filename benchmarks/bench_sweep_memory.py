@@ -1,6 +1,6 @@
 """Peak resident memory of quarter-car sweeps of 10,000 and 100,000 designs.
 
-Each size runs in a fresh Python process (``susopt.sweeps.run`` on a grid of
+Each size runs in a fresh Python process (``susopt.sweep`` on a grid of
 spring stiffness × damping, 5 s at 1 ms over the bump, 2 worker threads) and
 reports its peak RSS (``getrusage`` ru_maxrss) and rate. The simulation
 streams chunk by chunk, so the peak should not grow with the number of
@@ -37,7 +37,8 @@ with tempfile.TemporaryDirectory() as tmp:
     path = Path(tmp, "mem.toml"); path.write_text(cfg)
     config = susopt.load(path)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    result = sweeps.run(config, Path(tmp, "out"), workers=workers, progress=False)
+    result = sweeps.sweep(config, workers=workers, checkpoint=Path(tmp, "parts"))
+    result.save(Path(tmp, "out"))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"designs": result.points, "peak_rss_mb": peak / 1024, "rss_before_run_mb": before / 1024,
                   "rate": result.rate, "elapsed": result.elapsed}))

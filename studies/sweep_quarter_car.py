@@ -1,7 +1,7 @@
 """Study: stiffness × damping of the quarter car over the bump, and its regimes.
 
 Runs configs/sweep_quarter_car.toml (27 stiffnesses × 39 dampings, 5 s at
-1 ms over the 5 cm bump) with ``susopt.sweeps.run`` and adds, per design, the
+1 ms over the 5 cm bump) with ``susopt.sweep`` and adds, per design, the
 damping ratio of the body mode from the eigenvalues of the linearised model:
 the body pair λ1, λ2 (the two real poles when only the body is overdamped,
 else the pair of lowest frequency) of
@@ -51,8 +51,9 @@ def body_mode(model, params):
 
 def main():
     config = susopt.load(ROOT / "configs" / "sweep_quarter_car.toml")
-    result = sweeps.run(config, OUT, progress=False)
-    frame = result.frame
+    result = sweeps.sweep(config)
+    result.save(OUT)
+    frame = result.to_frame()
     modes = [body_mode(config.model, {**config.params, "spring_stiffness": k, "damping": c})
              for k, c in frame[["spring_stiffness", "damping"]].to_numpy()]
     frame["body_frequency_hz"], frame["body_damping_ratio"] = np.array(modes).T

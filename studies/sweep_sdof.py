@@ -1,6 +1,6 @@
 """Study: damping and stiffness of the example mass-spring-damper, the three regimes.
 
-Two sweeps with ``susopt.sweeps.run``:
+Two sweeps with ``susopt.sweep``:
 
 1. free response from y(0) = 0.1 m (configs/sweep_sdof.toml, 1.5 y'' + 4 y' + 20 y = 0):
    settling time over damping × stiffness. With ζ = c / (2 √(k m)) and
@@ -60,10 +60,14 @@ def regime(zeta):
 
 def main():
     OUT.mkdir(parents=True, exist_ok=True)
-    free = sweeps.run(susopt.load(ROOT / "configs" / "sweep_sdof.toml"), OUT / "free", progress=False).frame
+    free_result = sweeps.sweep(ROOT / "configs" / "sweep_sdof.toml")
+    free_result.save(OUT / "free")
+    free = free_result.to_frame()
     step_path = OUT / "sweep_sdof_step.toml"
     step_path.write_text(STEP)
-    step = sweeps.run(susopt.load(step_path), OUT / "step", progress=False).frame
+    step_result = sweeps.sweep(step_path)
+    step_result.save(OUT / "step")
+    step = step_result.to_frame()
     m = 1.5
     for frame in (free, step):
         frame["omega_n"] = np.sqrt(frame["stiffness"] / m)

@@ -7,6 +7,8 @@ rolled over the horizon with ``mapaccum`` and mapped over ``threads`` CPU
 threads with CasADi ``map(..., "thread")``. :class:`Contexts` is
 :meth:`susopt.simulation.Simulation.context` for a whole batch of parameter
 vectors (final values and band amplitudes of the primary displacements).
+:func:`unstable_designs` checks the integrator's stability for every design of a
+batch before any is computed.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from .compile import Evaluator, compiled
-from .integrate import step_function
+from .integrate import _STABILITY_POLYNOMIAL, stability_limit, step_function
 from .roads import Step
 from .simulation import band_reference
 
@@ -71,6 +73,29 @@ def _block_steps(n_steps: int, step_operations: int) -> int:
     return target
 
 
+def _roll(block: ca.Function, n: int, X0, W, P, H):
+    """(final state, outputs) of ``n`` chained calls of ``block``
+    (X, w, P, h) -> (X_next, Y), call k taking column k of W: the result of
+    ``block.mapaccum(n)``, built as m calls of an m-call mapaccum (m ≈ √n)
+    plus the rest. The calls and their order are the same; CasADi builds one
+    n-call mapaccum in time growing faster than n (3.2 s for n = 1250 here,
+    0.15 s nested), which was most of a sweep's start-up."""
+    nx = block.size2_in(0)
+    m = max(1, int(round(np.sqrt(n))))
+    q, r = divmod(n, m)
+    Xs, Ws = ca.MX.sym("X", block.sparsity_in(0)), ca.MX.sym("W", block.size1_in(1), m)
+    Ps, Hs = ca.MX.sym("P", block.sparsity_in(2)), ca.MX.sym("h")
+    Xa, Ya = block.mapaccum(f"{block.name()}_x{m}", m)(Xs, Ws, ca.repmat(Ps, 1, m), ca.repmat(Hs, 1, m))
+    group = ca.Function(f"{block.name()}_group", [Xs, Ws, Ps, Hs], [Xa[:, -nx:], Ya])
+    Xq, Y = group.mapaccum(f"{block.name()}_x{m}x{q}", q)(X0, W[:, :q * m], ca.repmat(P, 1, q), ca.repmat(H, 1, q))
+    xN, pieces = Xq[:, -nx:], [Y]
+    if r:
+        Xr, Yr = block.mapaccum(f"{block.name()}_x{r}", r)(xN, W[:, q * m:], ca.repmat(P, 1, r), ca.repmat(H, 1, r))
+        xN = Xr[:, -nx:]
+        pieces.append(Yr)
+    return xN, ca.horzcat(*pieces)
+
+
 class Kernel:
     """Outputs ``outputs`` of ``model`` on the grid t_k = k·dt, k = 0..N,
     for ``threads`` × ``lanes`` designs per call, without actuator forces.
@@ -111,9 +136,8 @@ class Kernel:
         wN = ca.MX.sym("wN", nw)
         P = ca.MX.sym("P", B, npar)
         H = ca.MX.sym("h")
-        X, Y = blocks[0].mapaccum("sweep_horizon", self.n_blocks)(
-            ca.repmat(x0.T, B, 1), WB, ca.repmat(P, 1, self.n_blocks), ca.repmat(H, 1, self.n_blocks))
-        xN, pieces = X[:, -nx:], [Y]
+        xN, Y = _roll(blocks[0], self.n_blocks, ca.repmat(x0.T, B, 1), WB, P, H)
+        pieces = [Y]
         if remainder:
             xN, Yr = blocks[1](xN, WR, P, H)
             pieces.append(Yr)
@@ -201,4 +225,42 @@ class Contexts:
         return final, band_reference(self.excitation.kind, final, y0, lambda: steady(self.w_height))
 
 
-# -- batch evaluation -------------------------------------------------------------------------
+_STATE_MATRIX: dict = {}  # (model id, n) -> (model, mapped Function of A); the model kept alive
+
+
+def _state_matrix(model, n: int) -> ca.Function:
+    """p (n_p × n) -> the linearised A (n_x² × n, column-major) of n designs at the equilibrium."""
+    key = (id(model), n)
+    if key not in _STATE_MATRIX:
+        x, u, w, p = model.x, model.u, model.w, model.p
+        zero = ca.vertcat(x, u, w)
+        A = ca.substitute(ca.densify(ca.vec(ca.jacobian(model.rhs, x))), zero, ca.DM.zeros(zero.numel()))
+        _STATE_MATRIX[key] = (model, ca.Function("sweep_state_matrix", [p], [A]).map(n))
+    return _STATE_MATRIX[key][1]
+
+
+def unstable_designs(model, P: np.ndarray, dt: float, method: str):
+    """The first design of P (n × n_p) the integrator cannot step stably at
+    ``dt``: (index, stability limit in s, fastest mode in Hz), or None.
+
+    A design is unstable when |R(dt λ)| > 1 (R the method's stability
+    polynomial) for an eigenvalue λ of its A with Re λ < 0 or on the imaginary
+    axis (the rule of :func:`susopt.integrate.stability_limit`, vectorised: one
+    ``np.linalg.eigvals`` call for the whole batch, about 2 µs per design of
+    the quarter car)."""
+    n, nx = len(P), model.x.numel()
+    if not n:
+        return None
+    A = np.asarray(_state_matrix(model, n)(P.T)).reshape((nx, nx, n), order="F").transpose(2, 0, 1)
+    lam = np.linalg.eigvals(A)
+    mag = np.abs(lam)
+    decaying = (mag > 0) & ~(lam.real > 1e-12 * mag)
+    coeff = _STABILITY_POLYNOMIAL[method]
+    growth = np.abs(np.polyval(coeff[::-1], dt * lam))
+    bad = np.flatnonzero((decaying & (growth > 1 + 1e-9)).any(axis=1))
+    for i in bad:
+        limit = stability_limit(lam[i], method)
+        if dt > limit:
+            return int(i), limit, float(mag[i].max() / (2 * np.pi))
+    return None
+

@@ -14,7 +14,10 @@ never holds more than one chunk of a grid in memory.
   indices from a scrambled Sobol sequence (scipy.stats.qmc.Sobol, seeded):
   blocks A, B and AB_i (A with column i from B), ``samples`` rows each, in that
   order: samples · (d + 2) rows in all. :func:`sobol_indices` turns the model
-  values on these rows into S1 and ST with bootstrap confidence intervals.
+  values on these rows into S1 and ST with bootstrap confidence intervals
+  (scipy.stats.sobol_indices on the precomputed values, scipy.stats.bootstrap).
+
+scipy and pandas are imported inside the functions that use them.
 """
 
 from __future__ import annotations
@@ -22,8 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
-from scipy.stats import qmc
 
 METHODS = ("grid", "oat", "lhs", "sobol")
 
@@ -53,8 +54,9 @@ class Plan:
     def rows(self, start: int, stop: int) -> np.ndarray:
         raise NotImplementedError
 
-    def frame(self) -> pd.DataFrame:
-        """Every row, as a DataFrame (small plans, tests and plots)."""
+    def frame(self):
+        """Every row, as a pandas DataFrame (small plans, tests and plots)."""
+        import pandas as pd
         return pd.DataFrame(self.rows(0, self.size), columns=self.names)
 
 
@@ -104,6 +106,7 @@ class LatinHypercube(Plan):
 
     def __init__(self, variables, samples: int, seed: int = 0):
         super().__init__(variables)
+        from scipy.stats import qmc
         self.size = int(samples)
         unit = qmc.LatinHypercube(d=len(self.variables), seed=seed).random(self.size)
         self._rows = _scale(unit, self.variables)
@@ -121,6 +124,7 @@ class SobolPlan(Plan):
     def __init__(self, variables, samples: int, seed: int = 0):
         super().__init__(variables)
         d = len(self.variables)
+        from scipy.stats import qmc
         self.samples = int(samples)
         base = qmc.Sobol(d=2 * d, scramble=True, seed=seed).random(self.samples)
         a, b = _scale(base[:, :d], self.variables), _scale(base[:, d:], self.variables)
@@ -137,55 +141,57 @@ class SobolPlan(Plan):
 
 
 def _scale(unit: np.ndarray, variables) -> np.ndarray:
+    from scipy.stats import qmc
     low = np.array([v.low for v in variables])
     high = np.array([v.high for v in variables])
     return qmc.scale(unit, low, high) if len(variables) else unit
 
 
-def sobol_indices(values: np.ndarray, d: int, resamples: int = 1000, confidence: float = 0.95,
+def sobol_indices(values: np.ndarray, d: int, resamples: int = 999, confidence: float = 0.95,
                   seed: int = 0) -> dict[str, np.ndarray]:
     """First-order and total Sobol indices from model values on a
-    :class:`SobolPlan` (``values`` of length samples · (d + 2), in plan order).
+    :class:`SobolPlan` (``values`` of length samples · (d + 2) in plan order,
+    or a 2-D array with one column per model output).
 
-    Estimators (Saltelli et al. 2010, Table 2): S1_i = mean(f_B (f_ABi − f_A)) / V
-    and, for the total index, Jansen's ST_i = mean((f_A − f_ABi)²) / 2 / V, with V
-    the variance of f over A and B together; f is centred on its mean over A
-    and B first (the estimators' expectations do not change, their variance
-    drops when the mean is large against the spread). Confidence intervals are the
-    half-widths z · std of the estimates over ``resamples`` bootstrap resamples of
-    the base rows (z for ``confidence``, two-sided; the convention of SALib).
-    Returns arrays ``S1``, ``S1_conf``, ``ST``, ``ST_conf`` of length d (NaN if a
-    value is not finite).
+    The indices are ``scipy.stats.sobol_indices`` on the precomputed values
+    (its dict form: the sweep evaluates the designs in its own chunks):
+    Saltelli et al. (2010), "Variance based sensitivity analysis of model
+    output", Table 2 (b) for S1 and Jansen's (f) for ST, on values centred on
+    their mean (Sobol' & Levitan 1999; scipy does it). The confidence half-widths
+    are z · the standard error of ``scipy.stats.bootstrap`` over ``resamples``
+    resamples of the base rows (z for ``confidence``, two-sided: SALib's
+    convention). ``bootstrap`` is called directly, not through
+    ``SobolResult.bootstrap``: only it takes a seed (sobol.csv is reproducible),
+    and scipy's BCa jackknife needs n − 1 rows, which ``sobol_indices``
+    refuses (n must be a power of two). Returns arrays ``S1``, ``S1_conf``, ``ST``, ``ST_conf`` of
+    shape (d,) or (outputs, d); NaN for an output with a non-finite value.
     """
-    from scipy.stats import norm
+    from scipy.stats import bootstrap, norm
+    from scipy.stats import sobol_indices as scipy_sobol
 
     values = np.asarray(values, dtype=float)
+    flat = values.ndim == 1
+    values = values.reshape(len(values), -1)
     n = len(values) // (d + 2)
-    if n * (d + 2) != len(values):
+    if n * (d + 2) != len(values) or n < 2:
         raise ValueError(f"{len(values)} values do not fit a Sobol plan with d = {d}")
-    nan = np.full(d, np.nan)
-    if not np.isfinite(values).all():
-        return {"S1": nan, "S1_conf": nan, "ST": nan, "ST_conf": nan}
-    values = values - values[:2 * n].mean()  # centred: same expectation, far less variance
-    fa, fb = values[:n], values[n:2 * n]
-    fab = values[2 * n:].reshape(d, n)
+    s = values.shape[1]
+    out = {key: np.full((s, d), np.nan) for key in ("S1", "S1_conf", "ST", "ST_conf")}
+    ok = np.isfinite(values).all(axis=0)
+    if ok.any():
+        v = values[:, ok]
+        f_a, f_b = v[:n].T, v[n:2 * n].T
+        f_ab = v[2 * n:].reshape(d, n, -1).transpose(0, 2, 1)
+        est = scipy_sobol(func={"f_A": f_a, "f_B": f_b, "f_AB": f_ab}, n=n)
 
-    def estimate(idx):
-        a, b, ab = fa[idx], fb[idx], np.moveaxis(fab[:, idx], 0, -2)
-        var = np.var(np.concatenate([a, b], axis=-1), axis=-1)[..., None]
-        s1 = np.mean(b[..., None, :] * (ab - a[..., None, :]), axis=-1) / var
-        st = 0.5 * np.mean((a[..., None, :] - ab) ** 2, axis=-1) / var
-        return s1, st
+        def statistic(idx):
+            r = scipy_sobol(func={"f_A": f_a[:, idx], "f_B": f_b[:, idx], "f_AB": f_ab[..., idx]}, n=len(idx))
+            return np.stack([r.first_order, r.total_order])
 
-    s1, st = estimate(np.arange(n))
-    rng = np.random.default_rng(seed)
-    z = norm.ppf(0.5 + confidence / 2)
-    boot_s1, boot_st = [], []
-    for block in np.array_split(np.arange(resamples), max(1, resamples * n * d // 1_000_000)):
-        idx = rng.integers(0, n, size=(len(block), n))
-        b1, bt = estimate(idx)
-        boot_s1.append(b1)
-        boot_st.append(bt)
-    boot_s1, boot_st = np.vstack(boot_s1), np.vstack(boot_st)
-    return {"S1": s1, "S1_conf": z * boot_s1.std(axis=0, ddof=1),
-            "ST": st, "ST_conf": z * boot_st.std(axis=0, ddof=1)}
+        with np.errstate(invalid="ignore", divide="ignore"):
+            boot = bootstrap([np.arange(n)], statistic, method="percentile", n_resamples=resamples,
+                             confidence_level=confidence, rng=np.random.default_rng(seed))
+        half = norm.ppf(0.5 + confidence / 2) * boot.standard_error
+        out["S1"][ok], out["ST"][ok] = est.first_order, est.total_order
+        out["S1_conf"][ok], out["ST_conf"][ok] = half[0], half[1]
+    return {key: a[0] if flat else a for key, a in out.items()}

@@ -1,50 +1,79 @@
 """Figures of a sweep: heatmaps, curves, scatter, tornado and Sobol charts.
 
-Sweeps of more than ``susopt.sweeps.PLOT_ROWS`` designs are drawn from a strided
-sub-grid (grid) or a random sample (lhs, sobol) of the rows.
+Every function takes a :class:`susopt.sweeps.SweepResult` and returns a
+``matplotlib.figure.Figure`` (no pyplot, no backend chosen: usable in scripts,
+notebooks and the headless CLI alike). Sweeps of more than
+``susopt.sweeps.PLOT_ROWS`` designs are drawn from a strided sub-grid (grid) or
+a random sample (lhs, sobol) of the rows; the best design is always the true one.
 
-- ``heatmap.png`` (grid over two variables): one panel per metric, colour map
-  with contour lines, the best design (smallest ``best`` metric) starred;
+- ``heatmap`` (grid over two variables): one panel per metric, colour map
+  with contour lines, the [sweep.constraints] limit as a red dashed contour,
+  wheel lift-off (tyre-load ratio 1) as a dotted one, the best design starred;
   log-spaced variables on log axes.
-- ``curves.png`` (one variable, or method oat): each metric against the
-  variable (oat: against value / baseline, one line per variable), best marked.
-- ``scatter.png`` (lhs, sobol, grids over three or more variables): each metric
-  against each variable.
-- ``tornado.png``: normalised sensitivities d ln(metric)/d ln(parameter) at the
+- ``curves`` (one variable, or method oat): each metric against the variable
+  (oat: against value / baseline, one line per variable), limits as lines.
+- ``scatter`` (lhs, sobol, grids over three or more variables): each metric
+  against each variable, limits as lines.
+- ``tornado``: normalised sensitivities d ln(metric)/d ln(parameter) at the
   baseline, one panel per metric, largest bar on top.
-- ``sobol.png`` (method sobol): first-order and total indices with their 95 %
+- ``sobol`` (method sobol): first-order and total indices with their 95 %
   confidence intervals.
 """
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from . import io
 
 _SCALE = {"m": ("mm", 1e3)}
+LIMIT_STYLE = {"color": "tab:red", "ls": "--", "lw": 1.2}
+LIFT_STYLE = {"color": "tab:orange", "ls": ":", "lw": 1.4}
 
 
-def _metric_axis(metric: str):
-    """(label, scale) of a metric: unit from the metric registry, metres shown in mm."""
-    from .metrics import unit as metric_unit
-    unit = metric_unit(metric)
+def _metric_axis(result, metric: str):
+    """(label, scale) of a metric: its unit, metres shown in mm."""
+    unit = result.units.get(metric, "")
     shown, scale = _SCALE.get(unit, (unit, 1.0))
-    return f"{metric.replace('_', ' ')} ({shown})", scale
+    return f"{metric.replace('_', ' ')} ({shown or '–'})", scale
 
 
-def _var_label(model, name: str) -> str:
-    return f"{name.replace('_', ' ')} ({model.param(name).unit})"
+def _var_label(result, name: str) -> str:
+    return f"{name.replace('_', ' ')} ({result.units.get(name) or '–'})"
 
 
-def _grid(n: int):
-    cols = min(n, 3)
+def _limits(result, metric: str):
+    """(value, style, label) lines to draw on a metric's axis."""
+    lines = []
+    if metric in result.spec.constraints:
+        lines.append((result.spec.constraints[metric], LIMIT_STYLE, "limit"))
+    if metric == "max_tire_load_ratio":
+        lines.append((1.0, LIFT_STYLE, "wheel lift-off"))
+    return lines
+
+
+def _figure(n: int, cols: int = 3, width: float = 4.6, height: float = 3.8):
+    from matplotlib.figure import Figure
+    cols = min(n, cols)
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.8 * rows), squeeze=False)
+    fig = Figure(figsize=(width * cols, height * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     return fig, list(axes.flat[:n])
+
+
+def _title(result) -> str:
+    spec, best = result.spec, result.best
+    if not best:
+        return f"{result.name}: no design has a finite {spec.best}" + (
+            " within the limits" if spec.constraints else "")
+    label, scale = _metric_axis(result, spec.best)
+    unit = label[label.rfind("(") + 1:-1]
+    at = ", ".join(f"{v.name.replace('_', ' ')} {best[v.name]:.4g}" for v in spec.variables)
+    return (f"{result.name}: best {spec.best.replace('_', ' ')} {scale * best[spec.best]:.4g} {unit} at {at}"
+            + (" (within the limits)" if spec.constraints else "")
+            + (" – a wheel lifts off" if best.get("wheel_lift_off") else ""))
 
 
 def _geometric(values) -> bool:
@@ -63,14 +92,24 @@ def _edges(values, log: bool) -> np.ndarray:
     return np.exp(e) if log else e
 
 
-def heatmap(frame, spec, model, best: dict):
+def _rows(result):
+    """(column getter over the plotted rows, grid axes or None)."""
+    from .sweeps import plot_rows
+    keep, axes = plot_rows(result.spec, result.points)
+    table = result.table if keep is None else result.table[keep]
+    return (lambda name: table[:, result.columns.index(name)]), axes
+
+
+def heatmap(result):
     """Colour maps of every metric over the two grid variables."""
+    spec, best = result.spec, result.best
+    col, axes_values = _rows(result)
     xv, yv = spec.variables[1], spec.variables[0]  # rows vary slowest: first variable on y
-    yvals, xvals = frame.attrs.get("grid_axes", [yv.values, xv.values])  # strided for huge grids
-    fig, axes = _grid(len(spec.metrics))
+    yvals, xvals = axes_values or [yv.values, xv.values]
+    fig, axes = _figure(len(spec.metrics))
     for ax, metric in zip(axes, spec.metrics):
-        label, scale = _metric_axis(metric)
-        Z = scale * frame[metric].to_numpy().reshape(len(yvals), len(xvals))
+        label, scale = _metric_axis(result, metric)
+        Z = scale * col(metric).reshape(len(yvals), len(xvals))
         xlog, ylog = _geometric(xvals), _geometric(yvals)
         mesh = ax.pcolormesh(_edges(xvals, xlog), _edges(yvals, ylog), Z, shading="flat", cmap="viridis")
         if xlog:
@@ -78,126 +117,161 @@ def heatmap(frame, spec, model, best: dict):
         if ylog:
             ax.set_yscale("log")
         finite = np.isfinite(Z)
-        if finite.sum() > 3 and np.nanmax(Z) > np.nanmin(Z) and min(Z.shape) > 1:
+        contourable = finite.sum() > 3 and min(Z.shape) > 1
+        if contourable and np.nanmax(Z) > np.nanmin(Z):
             cs = ax.contour(xvals, yvals, Z, levels=8, colors="white", linewidths=0.7)
             ax.clabel(cs, fontsize=7, fmt="%.3g")
+        for value, style, text in _limits(result, metric):
+            if contourable and np.nanmin(Z) < scale * value < np.nanmax(Z):
+                ax.contour(xvals, yvals, Z, levels=[scale * value], colors=style["color"],
+                           linestyles=style["ls"], linewidths=2)
+                ax.plot([], [], **style, label=f"{text} {scale * value:.3g}")
         fig.colorbar(mesh, ax=ax, label=label)
         if best:
-            ax.plot(best[xv.name], best[yv.name], marker="*", ms=15, color="red", mec="white",
-                    label=f"min {spec.best.replace('_', ' ')}")
+            ax.plot(best[xv.name], best[yv.name], marker="*", ms=15, color="red", mec="white", ls="none",
+                    label=f"best {spec.best.replace('_', ' ')}")
+        if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=7)
-        ax.set_xlabel(_var_label(model, xv.name))
-        ax.set_ylabel(_var_label(model, yv.name))
-        blank = " (white: not settled in the horizon)" if not finite.all() else ""
+        ax.set_xlabel(_var_label(result, xv.name))
+        ax.set_ylabel(_var_label(result, yv.name))
+        blank = " (white: NaN, not settled)" if not finite.all() else ""
         ax.set_title(metric.replace("_", " ") + blank, fontsize=10)
+    fig.suptitle(_title(result), fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def curves(frame, spec, model, best: dict):
+def _hlines(ax, result, metric, scale):
+    for value, style, text in _limits(result, metric):
+        ax.axhline(scale * value, **style, label=f"{text} {scale * value:.3g}")
+
+
+def curves(result):
     """Metrics against one variable (grid) or each variable relative to its
     baseline (oat)."""
-    fig, axes = _grid(len(spec.metrics))
+    spec, best = result.spec, result.best
+    col, _ = _rows(result)
+    fig, axes = _figure(len(spec.metrics))
     oat = spec.method == "oat"
     for ax, metric in zip(axes, spec.metrics):
-        label, scale = _metric_axis(metric)
+        label, scale = _metric_axis(result, metric)
+        y = scale * col(metric)
         if oat:
             start = 0
             for v in spec.variables:
                 n = len(v.values)
-                block = frame.iloc[start:start + n]
-                ax.plot(block[v.name] / spec.baseline[v.name], scale * block[metric], "o-", ms=3,
+                ax.plot(col(v.name)[start:start + n] / spec.baseline[v.name], y[start:start + n], "o-", ms=3,
                         label=v.name.replace("_", " "))
                 start += n
             ax.axvline(1.0, color="0.6", lw=0.8, ls=":")
             ax.set_xlabel("parameter / baseline value (–)")
-            ax.legend(fontsize=7)
         else:
             v = spec.variables[0]
-            ax.plot(frame[v.name], scale * frame[metric], "o-", ms=3)
+            ax.plot(col(v.name), y, "o-", ms=3)
             if best:
-                ax.plot(best[v.name], scale * best[metric], "r*", ms=12,
-                        label=f"min {spec.best.replace('_', ' ')}")
-                ax.legend(fontsize=7)
-            ax.set_xlabel(_var_label(model, v.name))
+                ax.plot(best[v.name], scale * best[metric], "r*", ms=12, label=f"best {spec.best.replace('_', ' ')}")
+            ax.set_xlabel(_var_label(result, v.name))
+        _hlines(ax, result, metric, scale)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    fig.suptitle(_title(result), fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def scatter(frame, spec, model, best: dict, max_points: int = 20000):
-    """Each metric (rows) against each variable (columns), a sample of at
-    most ``max_points`` designs."""
-    sample = frame if len(frame) <= max_points else frame.sample(max_points, random_state=0)
+def scatter(result, max_points: int = 5000):
+    """Each metric (rows) against each variable (columns), at most
+    ``max_points`` designs (a seeded sample), the best starred."""
+    from matplotlib.ticker import MaxNLocator
+    spec, best = result.spec, result.best
+    col, _ = _rows(result)
+    n = len(col(spec.variables[0].name))
+    pick = slice(None) if n <= max_points else np.random.default_rng(0).choice(n, max_points, replace=False)
     nm, nv = len(spec.metrics), len(spec.variables)
-    fig, axes = plt.subplots(nm, nv, figsize=(3.4 * nv, 2.6 * nm), squeeze=False)
+    fig, axes = _figure(nm * nv, cols=nv, width=3.4, height=2.6)
     for i, metric in enumerate(spec.metrics):
-        label, scale = _metric_axis(metric)
+        label, scale = _metric_axis(result, metric)
+        y = scale * col(metric)[pick]
         for j, v in enumerate(spec.variables):
-            ax = axes[i, j]
-            ax.plot(sample[v.name], scale * sample[metric], ".", ms=2, alpha=0.4)
+            ax = axes[i * nv + j]
+            ax.plot(col(v.name)[pick], y, ".", ms=2, alpha=0.4, rasterized=True)
             if best:
                 ax.plot(best[v.name], scale * best[metric], "r*", ms=10)
+            _hlines(ax, result, metric, scale)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
             if i == nm - 1:
-                ax.set_xlabel(_var_label(model, v.name))
+                ax.set_xlabel(_var_label(result, v.name))
             if j == 0:
                 ax.set_ylabel(label, fontsize=8)
+    fig.suptitle(_title(result), fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def tornado(sens, spec):
+def tornado(result):
     """Horizontal bars of d ln(metric)/d ln(parameter), one panel per metric."""
-    fig, axes = _grid(len(spec.metrics))
+    spec, sens = result.spec, result.sensitivity_columns
+    fig, axes = _figure(len(spec.metrics))
     for ax, metric in zip(axes, spec.metrics):
-        part = sens[sens["metric"] == metric].copy()
-        part["size"] = part["sensitivity"].abs().fillna(-1)
-        part = part.sort_values("size")
-        values = part["sensitivity"].to_numpy()
+        mask = sens["metric"] == metric
+        names, values = sens["parameter"][mask], sens["sensitivity"][mask]
+        order = np.argsort(np.where(np.isnan(values), -1.0, np.abs(values)), kind="stable")
+        names, values = names[order], values[order]
         colors = ["tab:red" if v > 0 else "tab:blue" for v in np.nan_to_num(values)]
-        ax.barh([p.replace("_", " ") for p in part["parameter"]], np.nan_to_num(values), color=colors)
+        ax.barh([p.replace("_", " ") for p in names], np.nan_to_num(values), color=colors)
         for y, v in enumerate(values):
             ax.text(0, y, " n/a" if np.isnan(v) else f" {v:+.3g}", va="center", fontsize=8)
         ax.axvline(0, color="k", lw=0.8)
         ax.set_xlabel("d ln(metric) / d ln(parameter) (–)")
         ax.set_title(metric.replace("_", " "), fontsize=10)
-    fig.suptitle("normalised sensitivity at the baseline (red: metric grows with the parameter)", fontsize=10)
+    fig.suptitle(f"{result.name}: normalised sensitivity at the baseline (red: the metric grows with the "
+                 "parameter)", fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def sobol_chart(sobol, spec):
+def sobol(result):
     """S1 and ST with 95 % confidence intervals, one panel per metric."""
-    fig, axes = _grid(len(spec.metrics))
+    spec, table = result.spec, result.sobol_columns
+    fig, axes = _figure(len(spec.metrics))
     for ax, metric in zip(axes, spec.metrics):
-        part = sobol[sobol["metric"] == metric]
-        x = np.arange(len(part))
-        ax.bar(x - 0.2, part["S1"], 0.4, yerr=part["S1_conf"], capsize=3, label="first order S1")
-        ax.bar(x + 0.2, part["ST"], 0.4, yerr=part["ST_conf"], capsize=3, label="total ST")
-        ax.set_xticks(x, [p.replace("_", " ") for p in part["parameter"]], rotation=20, fontsize=8)
+        mask = table["metric"] == metric
+        x = np.arange(int(mask.sum()))
+        ax.bar(x - 0.2, table["S1"][mask], 0.4, yerr=table["S1_conf"][mask], capsize=3, label="first order S1")
+        ax.bar(x + 0.2, table["ST"][mask], 0.4, yerr=table["ST_conf"][mask], capsize=3, label="total ST")
+        ax.set_xticks(x, [p.replace("_", " ") for p in table["parameter"][mask]], rotation=20, fontsize=8)
         ax.set_ylabel("Sobol index (–)")
         ax.set_title(metric.replace("_", " "), fontsize=10)
         ax.axhline(0, color="k", lw=0.6)
-        if part["S1"].isna().all():
+        if np.isnan(table["S1"][mask]).all():
             ax.text(0.5, 0.5, "n/a: the metric is NaN for some designs\n(e.g. not settled in the horizon)",
                     transform=ax.transAxes, ha="center", va="center", fontsize=9)
         ax.legend(fontsize=7)
+    fig.suptitle(f"{result.name}: Sobol indices, {spec.samples} base samples (95 % intervals)", fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def all_plots(frame, spec, model, sens, sobol, best, out) -> list:
-    """Write the figures that fit the plan into ``out``; returns their paths."""
-    paths = []
+def figures(result) -> dict:
+    """The figures that fit the plan: name (the PNG's stem) -> Figure."""
+    spec = result.spec
     d = len(spec.variables)
     if spec.method == "grid" and d == 2:
-        paths.append(io.save_figure(heatmap(frame, spec, model, best), out / "heatmap.png"))
+        figs = {"heatmap": heatmap(result)}
     elif spec.method == "oat" or (spec.method == "grid" and d == 1):
-        paths.append(io.save_figure(curves(frame, spec, model, best), out / "curves.png"))
+        figs = {"curves": curves(result)}
     else:
-        paths.append(io.save_figure(scatter(frame, spec, model, best), out / "scatter.png"))
-    paths.append(io.save_figure(tornado(sens, spec), out / "tornado.png"))
-    if sobol is not None:
-        paths.append(io.save_figure(sobol_chart(sobol, spec), out / "sobol.png"))
-    return paths
+        figs = {"scatter": scatter(result)}
+    figs["tornado"] = tornado(result)
+    if result.sobol_columns is not None:
+        figs["sobol"] = sobol(result)
+    return figs
+
+
+def save(fig, path, dpi: int = 110):
+    """A figure to PNG, atomically (``susopt.io.atomic``)."""
+    with io.atomic(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
+    return path

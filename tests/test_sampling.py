@@ -60,7 +60,7 @@ def ishigami_indices(a=7.0, b=0.1):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_ishigami_indices_within_confidence(seed):
     plan = SobolPlan([Variable(f"x{i}", -np.pi, np.pi) for i in range(3)], 4096, seed=seed)
-    idx = sobol_indices(ishigami(plan.rows(0, plan.size)), 3, seed=seed)
+    idx = sobol_indices(ishigami(plan.rows(0, plan.size)), 3, resamples=300, seed=seed)
     s1, st = ishigami_indices()
     # scrambled Sobol with 4096 base rows: estimator errors of a few 1e-3 .. 1e-2
     np.testing.assert_allclose(idx["S1"], s1, atol=0.03)

@@ -8,6 +8,7 @@ only a cold cache pays the C compilation (about 15 s per kernel).
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -228,13 +229,13 @@ def test_cli_workers_and_outputs(write_toml, run_cli, tmp_path):
     first = (tmp_path / "out" / "sweep.csv").read_bytes()
     files = {p.name for p in (tmp_path / "out").iterdir()}
     assert {"sweep.csv", "sensitivity.csv", "sweep.json", "heatmap.png", "tornado.png"} <= files
-    assert "sweep.parts" not in files and "best peak_displacement" in out and "designs/s" in err
+    assert S.CHECKPOINT not in files and "best peak_displacement" in out and "designs/s" in err
     frame = pd.read_csv(tmp_path / "out" / "sweep.csv")
     config = load(path)
     spec = S.section(config)
-    assert list(frame.columns) == spec.plan.names + spec.metrics and len(frame) == 45
+    assert list(frame.columns) == spec.plan.names + spec.metrics + ["wheel_lift_off"] and len(frame) == 45
     np.testing.assert_array_equal(frame[spec.plan.names].to_numpy(), spec.plan.rows(0, 45))
-    (tmp_path / "out" / "sweep.json").unlink()  # force a full recomputation
+    assert (frame["wheel_lift_off"] == (frame["max_tire_load_ratio"] > 1)).all()
     code, _, err = run_cli("sweep", path, "--workers", "1")
     assert code == 0, err
     assert (tmp_path / "out" / "sweep.csv").read_bytes() == first
@@ -243,13 +244,15 @@ def test_cli_workers_and_outputs(write_toml, run_cli, tmp_path):
 def test_dask_cluster_gives_the_same_table(write_toml, tmp_path):
     distributed = pytest.importorskip("distributed")
     config = load(write_toml(QC.format(road="bump", t_end=2.0) + sweep_table("grid", GRID, "chunk = 8")))
-    local = S.run(config, tmp_path / "local", workers=1, progress=False)
+    local = S.sweep(config, workers=1)
+    local.save(tmp_path / "local")
     # a scheduler and two workers on 127.0.0.1 over TCP (in-process workers: fast to start; the
     # config still travels as text and each task goes through the scheduler)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        remote = S.run(config, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+        remote = S.sweep(config, scheduler=cluster.scheduler_address)
+    remote.save(tmp_path / "dask")
     assert remote.computed == 45
     assert (tmp_path / "dask" / "sweep.csv").read_bytes() == (tmp_path / "local" / "sweep.csv").read_bytes()
     pd.testing.assert_frame_equal(remote.sensitivity, local.sensitivity)
@@ -270,20 +273,23 @@ def test_interrupted_sweep_resumes_every_point_once(write_toml, tmp_path, sig):
     proc = subprocess.Popen([sys.executable, "-m", "susopt.cli", "sweep", str(path), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    parts = out / "sweep.parts"
+    parts = out / S.CHECKPOINT
     deadline = time.time() + 60
-    while time.time() < deadline and len(list(parts.glob("part_*.csv"))) < 2:
+    while time.time() < deadline and len(list(parts.glob("part_*.npy"))) < 2:
         time.sleep(0.005)
     proc.send_signal(sig)
     code = proc.wait(30)
-    finished = len(list(parts.glob("part_*.csv")))
+    finished = len(list(parts.glob("part_*.npy")))
     assert not (out / "sweep.csv").exists(), "the sweep finished before it could be interrupted"
     assert 2 <= finished < 47 and code == (-9 if sig == signal.SIGKILL else 130)
     if sig == signal.SIGINT:
         assert "rerun the same command to resume" in proc.stderr.read().decode()
-    result = S.run(load(path), out, workers=2, progress=False)
+    result = S.sweep(load(path), workers=2, checkpoint=parts)
     assert result.resumed_chunks >= finished - 1 and result.computed == 12000 - 256 * result.resumed_chunks
-    frame = result.frame
+    frame = result.to_frame()
+    fresh = S.sweep(load(path), workers=2)
+    assert result.nan == fresh.nan and sum(result.nan.values()) <= 12000 * len(result.nan)
+    np.testing.assert_array_equal(result.table, fresh.table)
     spec = S.section(load(path))
     np.testing.assert_array_equal(frame[spec.plan.names].to_numpy(), spec.plan.rows(0, 12000))
     rows = [0, 5000, 11999]
@@ -295,15 +301,16 @@ def test_changed_config_is_not_mixed(write_toml, tmp_path, capsys):
     out = tmp_path / "run"
     path = write_toml(QC.format(road="bump", t_end=1.0) + sweep_table("grid", GRID, "chunk = 8"))
     config = load(path)
-    parts = out / "sweep.parts"
+    parts = out / S.CHECKPOINT
     parts.mkdir(parents=True)
     (parts / "manifest.json").write_text('{"config_hash": "0000", "points": 45, "chunks": 6}')
-    (parts / "part_000000.csv").write_text("spring_stiffness,damping\n1.0,2.0\n")
-    result = S.run(config, out, workers=1, progress=False)
+    np.save(parts / "part_000000.npy", np.zeros((8, len(S.section(config).metrics))))
+    result = S.sweep(config, workers=1, checkpoint=parts)
     assert "config changed" in capsys.readouterr().err
-    assert result.resumed_chunks == 0 and len(result.frame) == 45
-    again = S.run(config, out, workers=1, progress=False)  # complete: nothing to compute
-    assert again.computed == 0 and len(again.frame) == 45
+    assert result.resumed_chunks == 0 and len(result.to_frame()) == 45
+    again = S.sweep(config, workers=1, checkpoint=parts)  # every chunk kept: nothing to compute
+    assert again.computed == 0 and again.resumed_chunks == 6
+    np.testing.assert_array_equal(again.table, result.table)
 
 
 def test_sensitivity_matches_closed_form_sdof_step(write_toml):
@@ -331,7 +338,8 @@ def test_sensitivity_matches_closed_form_sdof_step(write_toml):
     stiffness = { values = [20.0] }
     """
     config = load(write_toml(text))
-    sens = S.sensitivity(S.Sweep(config, threads=1)).set_index(["parameter", "metric"])["sensitivity"]
+    sweep = S.Sweep(config, threads=1)
+    sens = pd.DataFrame(S.sensitivity(sweep.spec, sweep.evaluate)).set_index(["parameter", "metric"])["sensitivity"]
     m, c, k = 1.5, 2.0, 20.0
     zeta = c / (2 * np.sqrt(k * m))
     g = zeta * np.pi / np.sqrt(1 - zeta ** 2)
@@ -350,10 +358,11 @@ def test_sobol_method_on_quarter_car(write_toml, tmp_path):
     variables = "spring_stiffness = { min = 10000.0, max = 40000.0 }\ndamping = { min = 500.0, max = 4000.0 }\n"
     config = load(write_toml(QC.format(road="bump", t_end=2.0) + sweep_table(
         "sobol", variables, 'samples = 128\nmetrics = ["peak_displacement", "rms_acceleration"]')))
-    result = S.run(config, tmp_path / "sobol", workers=2, progress=False)
+    result = S.sweep(config, workers=2)
+    result.save(tmp_path / "sobol")
     assert result.points == 128 * 4
     table = pd.read_csv(tmp_path / "sobol" / "sobol.csv")
-    assert list(table.columns) == ["metric", "parameter", "S1", "S1_conf", "ST", "ST_conf"] and len(table) == 4
+    assert list(table.columns) == ["metric", "parameter", "S1", "S1_conf", "ST", "ST_conf"] and len(table) == 6
     assert ((table["ST"] > -0.05) & (table["ST"] < 1.1) & (table["S1_conf"] > 0)).all()
     assert (tmp_path / "sobol" / "sobol.png").exists() and (tmp_path / "sobol" / "scatter.png").exists()
 
@@ -370,11 +379,12 @@ def test_progress_line():
 
 def test_large_sweeps_plot_a_subsample_but_find_the_true_best(write_toml, tmp_path, monkeypatch):
     config = load(write_toml(QC.format(road="bump", t_end=1.0) + sweep_table("grid", GRID, "chunk = 8")))
-    full = S.run(config, tmp_path / "full", workers=1, progress=False)
+    full = S.sweep(config, workers=1)
     monkeypatch.setattr(S, "PLOT_ROWS", 12)
-    keep, axes = S._plot_rows(S.section(config), 45)
+    keep, axes = S.plot_rows(S.section(config), 45)
     assert len(keep) == 9 and [len(a) for a in axes] == [3, 3]  # strides 3 and 2 of the 9 x 5 grid
-    small = S.run(config, tmp_path / "small", workers=1, progress=False)
+    small = S.sweep(config, workers=1)
+    small.save(tmp_path / "small")
     np.testing.assert_equal(small.best, full.best)
     assert (tmp_path / "small" / "heatmap.png").exists()
 
@@ -407,3 +417,134 @@ def test_parameters_that_move_the_road_input_are_refused(write_toml):
     with pytest.raises(ConfigError) as err:
         S.section(load(write_toml(text)))
     assert err.value.key == "sweep.variables.front_axle_distance" and "road input" in err.value.problem
+
+
+def test_api_writes_nothing_and_save_writes_the_cli_files(write_toml, tmp_path, monkeypatch, run_cli):
+    path = write_toml(QC.format(road="bump", t_end=1.0) + sweep_table("grid", GRID, "chunk = 8"))
+    monkeypatch.chdir(tmp_path)
+    before = set(tmp_path.rglob("*"))
+    result = S.sweep(path, workers=1)
+    assert set(tmp_path.rglob("*")) == before  # nothing written
+    figs = result.plot()
+    assert set(figs) == {"heatmap", "tornado"} and all(hasattr(f, "savefig") for f in figs.values())
+    result.save(tmp_path / "api")
+    code, _, err = run_cli("sweep", path, "--workers", "1")
+    assert code == 0, err
+    api, cli = tmp_path / "api", tmp_path / "out"
+    assert sorted(p.name for p in api.iterdir()) == sorted(p.name for p in cli.iterdir())
+    for name in ("sweep.csv", "sensitivity.csv"):
+        assert (api / name).read_bytes() == (cli / name).read_bytes()
+    frame = pd.read_csv(api / "sweep.csv")
+    pd.testing.assert_frame_equal(result.to_frame(), frame)
+    summary = json.loads((api / "sweep.json").read_text())
+    assert set(result.columns) <= set(summary["units"]) and summary["units"]["damping"] == "N s/m"
+
+
+def test_constraints_bound_the_best_design(write_toml):
+    text = QC.format(road="bump", t_end=1.0) + sweep_table(
+        "grid", GRID, 'metrics = ["peak_displacement", "max_suspension_travel"]\n'
+        '[sweep.constraints]\nmax_suspension_travel = 0.045')
+    result = S.sweep(load(write_toml(text)), workers=1)
+    frame = result.to_frame()
+    ok = frame[frame["max_suspension_travel"] <= 0.045]
+    assert 0 < len(ok) < len(frame) and (frame["feasible"] == (frame["max_suspension_travel"] <= 0.045)).all()
+    assert result.best["peak_displacement"] == ok["peak_displacement"].min()
+    assert result.best["peak_displacement"] > frame["peak_displacement"].min()  # the limit binds
+    assert result.summary()["feasible_designs"] == len(ok)
+    assert result.summary()["lift_off_designs"] == int(frame["wheel_lift_off"].sum())
+
+
+def test_nan_counts_are_per_design_without_padding(write_toml):
+    """3 designs in a 64-lane batch, settling never reached within 0.3 s."""
+    text = QC.format(road="step", t_end=0.3) + sweep_table("grid", "damping = { values = [300.0, 400.0, 500.0] }")
+    result = S.sweep(load(write_toml(text)), workers=2)
+    assert result.points == 3 and result.nan["settling_time"] == 3 and result.nan["peak_displacement"] == 0
+
+
+@pytest.mark.parametrize("variables,extra,key,fragment", [
+    ("damping = { min = 300.0, max = 6000.0, points = 1000000000000 }", 'method = "grid"',
+     "sweep.variables.damping.points", "memory and work budgets"),
+    ("damping = { min = 300.0, max = 6000.0, points = 1000000 }\n"
+     "spring_stiffness = { min = 1e4, max = 5e4, points = 1000000 }", 'method = "grid"',
+     "sweep.variables.damping.points", "beyond the sweep's budget"),
+    ("damping = { min = 300.0, max = 6000.0 }", 'method = "lhs"\nsamples = 500000000', "sweep.samples", "beyond the sweep's budget"),
+    ("tire_stiffness = { min = 1e5, max = 1e9 }", 'method = "lhs"\nsamples = 20', "sweep.variables.tire_stiffness",
+     "stability limit"),
+    ("damping = { min = 300.0, max = 6000.0 }\ntire_stiffness = { min = 1e5, max = 1e9 }", 'method = "lhs"\nsamples = 20',
+     "sweep.variables.tire_stiffness", "tire_stiffness = "),
+])
+def test_huge_or_unstable_plans_are_refused_before_computing(write_toml, run_cli, variables, extra, key, fragment):
+    path = write_toml(QC.format(road="bump", t_end=1.0) + f"\n[sweep]\n{extra}\n[sweep.variables]\n{variables}\n")
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError) as err:
+        S.section(load(path))
+    assert err.value.key == key and fragment in err.value.problem, str(err.value)
+    code, _, stderr = run_cli("sweep", path)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and key in stderr
+    assert time.perf_counter() - t0 < 20
+
+
+def test_scheduler_without_dask_is_one_line(write_toml, run_cli, monkeypatch):
+    monkeypatch.setattr(S, "dask_available", lambda: False)
+    path = write_toml(QC.format(road="bump", t_end=1.0) + sweep_table("grid", GRID))
+    code, _, err = run_cli("sweep", path, "--scheduler", "tcp://127.0.0.1:1")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "dask" in err
+
+
+SCENARIOS = """
+aggregate = "{aggregate}"
+[[sweep.scenarios]]
+name = "driver_only"
+params = {{ sprung_mass = 250.0 }}
+road = {{ speed = 10.0 }}
+[[sweep.scenarios]]
+name = "laden_fast"
+weight = 3.0
+params = {{ sprung_mass = 400.0 }}
+road = {{ speed = 20.0, height = 0.04 }}
+"""
+
+
+@pytest.mark.parametrize("aggregate", ["worst", "mean"])
+def test_scenarios_give_one_column_set_each_and_the_aggregate(write_toml, aggregate):
+    base = QC.format(road="bump", t_end=1.5)
+    vars_ = "damping = { values = [500.0, 1500.0, 4000.0] }\nspring_stiffness = { values = [15000.0, 40000.0] }"
+    text = base + f'\n[sweep]\nmethod = "grid"\nmetrics = ["peak_displacement", "max_suspension_travel"]\n' + \
+        SCENARIOS.format(aggregate=aggregate) + f"[sweep.constraints]\nmax_suspension_travel = 0.05\n" + \
+        f"[sweep.variables]\n{vars_}\n"
+    result = S.sweep(load(write_toml(text)), workers=1)
+    frame = result.to_frame()
+    metrics = ["peak_displacement", "max_suspension_travel", "max_tire_load_ratio"]
+    per = {}
+    for name, mass, road in [("driver_only", 250.0, "speed = 10.0"), ("laden_fast", 400.0, "speed = 20.0\nheight = 0.04")]:
+        single = base.replace("tire_damping = 50.0", f"tire_damping = 50.0\nsprung_mass = {mass}").replace(
+            "height = 0.05", "height = 0.05\n" + road if "height" not in road else road)
+        alone = S.sweep(load(write_toml(single + sweep_table("grid", vars_, 'metrics = ["peak_displacement", '
+                                                                         '"max_suspension_travel"]'), name=name)))
+        per[name] = alone.to_frame()[metrics].to_numpy()
+        np.testing.assert_array_equal(frame[[f"{name}.{m}" for m in metrics]].to_numpy(), per[name])
+    expect = (np.maximum(per["driver_only"], per["laden_fast"]) if aggregate == "worst"
+              else 0.25 * per["driver_only"] + 0.75 * per["laden_fast"])
+    np.testing.assert_allclose(frame[metrics].to_numpy(), expect, rtol=1e-15)
+    travel = np.maximum(per["driver_only"][:, 1], per["laden_fast"][:, 1])
+    np.testing.assert_array_equal(frame["feasible"], travel <= 0.05)  # the limit holds in every scenario
+    assert result.summary()["scenarios"][1]["weight"] == 3.0
+
+
+@pytest.mark.parametrize("scenarios,key,fragment", [
+    ('[[sweep.scenarios]]\nname = "a"\nparams = { sprung_mas = 250.0 }', "sweep.scenarios[0].params.sprung_mas",
+     "did you mean `sprung_mass`?"),
+    ('[[sweep.scenarios]]\nname = "a"\nroad = { sped = 5.0 }', "sweep.scenarios[0].road.sped", "did you mean `speed`?"),
+    ('[[sweep.scenarios]]\nname = "a"\n[[sweep.scenarios]]\nname = "a"', "sweep.scenarios[1].name", "duplicate"),
+    ('[[sweep.scenarios]]\nname = "a"\nweight = -1.0', "sweep.scenarios[0].weight", ">= 0"),
+    ('aggregate = "worse"\n[[sweep.scenarios]]\nname = "a"', "sweep.aggregate", "did you mean `worst`?"),
+    ('[[sweep.scenarios]]\nname = "a"\nroad = { speed = 1e6 }', "sweep.scenarios[0].road.speed", "150"),
+])
+def test_bad_scenarios_name_the_key(write_toml, run_cli, scenarios, key, fragment):
+    path = write_toml(QC.format(road="bump", t_end=1.0) + f'\n[sweep]\nmethod = "grid"\n{scenarios}\n'
+                      "[sweep.variables]\ndamping = { values = [500.0, 1000.0] }\n")
+    with pytest.raises(ConfigError) as err:
+        S.section(load(path))
+    assert err.value.key == key and fragment in err.value.problem, str(err.value)
+    code, _, stderr = run_cli("sweep", path)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1
