@@ -13,6 +13,8 @@ batch before any is computed.
 
 from __future__ import annotations
 
+import copy
+
 import casadi as ca
 import numpy as np
 
@@ -205,8 +207,16 @@ class Contexts:
         def steady_input(value):
             return model.excitation_samples(Step(height=value, start=0.0), np.array([1e9]), params)[:, 0]
 
+        self._steady_input = steady_input
         self.w_final = steady_input(excitation.final)
         self.w_height = steady_input(excitation.height)
+
+    def on_road(self, excitation) -> "Contexts":
+        """The same contexts for another road of the same kind (its final value and height)."""
+        other = copy.copy(self)
+        other.excitation = excitation
+        other.w_final, other.w_height = self._steady_input(excitation.final), self._steady_input(excitation.height)
+        return other
 
     def __call__(self, P: np.ndarray):
         nx, nw, nd, n = self.model.x.numel(), self.model.w.numel(), self.n_disp, len(P)

@@ -30,6 +30,7 @@ tests check 1e-12). pandas and matplotlib are imported only by
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -181,11 +182,22 @@ def parse(table: Table, config) -> SweepSpec:
     vtable = table.table("variables", required=True)
     if not vtable.data:
         raise vtable.error("", "needs at least one variable (a model parameter)")
+    if isinstance(vtable.data.get("road"), dict) and model.kind != "sdof":  # road.speed = {...}: a dotted key
+        flat = {}
+        for k, v in vtable.data.items():
+            flat.update({ROAD + r: w for r, w in v.items()} if k == "road" else {k: v})
+        vtable = Table(flat, vtable.file, vtable.path)
     variables = []
     for name in list(vtable.data):
-        if name not in model.param_names:
-            raise vtable.error(name, f"unknown parameter{hint(name, model.param_names, f'{model.kind} parameters')}")
-        variables.append(_variable(vtable.table(name), name, model.param(name), ranged))
+        if name.startswith(ROAD):
+            key = _road_key(vtable, name, config)
+        elif name not in model.param_names:
+            raise vtable.error(name, f"unknown parameter{hint(name, model.param_names, f'{model.kind} parameters')}"
+                               + (f" (road keys are `{ROAD}speed`, ...)" if "." not in name and model.kind != "sdof"
+                                  else ""))
+        else:
+            key = model.param(name)
+        variables.append(_variable(vtable.table(name), name, key, ranged))
     vtable.finish()
     ctable = table.table("constraints")
     constraints = {}
@@ -215,13 +227,74 @@ def parse(table: Table, config) -> SweepSpec:
     if aggregate == "mean" and scenarios and not sum(s.weight for s in scenarios) > 0:
         raise table.error("scenarios", "the weights must not all be 0 for aggregate = \"mean\"")
     table.finish()
-    spec = SweepSpec(method, metrics, variables, {v.name: config.params[v.name] for v in variables},
+    baseline = {v.name: _road_value(config.excitation, v.name) if v.name.startswith(ROAD) else config.params[v.name]
+                for v in variables}
+    spec = SweepSpec(method, metrics, variables, baseline,
                      chunk, samples, seed, best, step, constraints, scenarios, aggregate)
     _check_budget(config, spec, table)
     for _, case in spec.cases(config):
-        _check_disturbance(case, variables, vtable)
+        _check_disturbance(case, [v for v in variables if not v.name.startswith(ROAD)], vtable)
         _check_stability(case, spec, vtable)
+        _check_roads(case, spec, vtable)
     return spec
+
+
+ROAD = "road."
+"""Prefix of the [sweep.variables] that are [road] keys (``road.speed``, ``road.height``, ...)."""
+
+ROAD_VARIABLES = ("height", "speed", "length", "gap", "frequency", "start")
+"""The numeric road keys a sweep can vary (those of the config's road kind)."""
+
+
+def _road_key(vtable: Table, name: str, config):
+    """The schema Key of the road variable ``name`` (``road.<key>``), refused
+    on models without a road and for keys the config's road kind does not have."""
+    from . import roads
+    key = name[len(ROAD):]
+    if config.model.kind == "sdof":
+        raise vtable.error(name, "the sdof model has no road ([forcing] keys cannot be swept)")
+    kind = config.excitation.kind
+    keys = [k for k in roads.ROAD_SCHEMAS[kind].names if k in ROAD_VARIABLES]
+    if key not in keys:
+        raise vtable.error(name, f"cannot vary on the {kind} road of this config" + (
+            f"; its sweepable keys: {', '.join(ROAD + k for k in keys)}" if keys else " (it has no numeric keys)"))
+    return roads.ROAD_SCHEMAS[kind].key(key)
+
+
+def _road_value(excitation, name: str) -> float:
+    return float(getattr(excitation, _FIELD.get(name[len(ROAD):], name[len(ROAD):])))
+
+
+def _road_unit(config, name: str) -> str:
+    from . import roads
+    return roads.ROAD_SCHEMAS[config.excitation.kind].key(name[len(ROAD):]).unit
+
+
+def with_road(config, names, values):
+    """``config`` with its excitation's road keys ``names`` (``road.<key>``) set to ``values``."""
+    exc = dataclasses.replace(config.excitation, **{_FIELD.get(n[len(ROAD):], n[len(ROAD):]): float(x)
+                                                    for n, x in zip(names, values)})
+    return dataclasses.replace(config, excitation=exc, sections={})
+
+
+def _check_roads(config, spec: SweepSpec, vtable: Table):
+    """The integrator and road-resolution checks of ``susopt.config.check_step``
+    for every distinct road of the plan (e.g. a bump too short for dt at the
+    highest speed), naming the road variable."""
+    from .config import check_step
+    cols = [i for i, v in enumerate(spec.variables) if v.name.startswith(ROAD)]
+    if not cols:
+        return
+    names = [spec.variables[i].name for i in cols]
+    roads_ = np.unique(np.vstack([spec.plan.rows(i, i + 65536)[:, cols] for i in range(0, spec.plan.size, 65536)]),
+                       axis=0)
+    for values in roads_:
+        case = with_road(config, names, values)
+        try:
+            check_step(config.path, config.model, config.params, case.excitation, config.dt, config.method)
+        except ConfigError as exc:
+            at = ", ".join(f"{n} = {x:.6g}" for n, x in zip(names, values))
+            raise vtable.error(names[0] if len(names) == 1 else names[-1], f"at {at}: {exc.problem}") from None
 
 
 def _scenarios(table: Table, config, metrics) -> list[Scenario]:
@@ -313,7 +386,7 @@ def _variable(t: Table, name: str, param, ranged: bool) -> Variable:
             values = (np.geomspace if spacing == "log" else np.linspace)(low, high, points).tolist()
     t.finish()
     for value in (low, high) if values is None else values:
-        problem = param.check(value)
+        problem = param.check(value) if param.check else None
         if problem:
             raise t.error("values" if "values" in t else ("min" if value == low else "max"), problem)
     return Variable(name, float(low), float(high), None if values is None else tuple(map(float, values)))
@@ -368,27 +441,31 @@ def _check_stability(config, spec: SweepSpec, vtable: Table):
     config's own values are checked by :func:`susopt.config.load`)."""
     model, plan = config.model, spec.plan
     base = model.param_vector(config.params)
-    columns = [model.param_names.index(v.name) for v in spec.variables]
+    pick = [i for i, v in enumerate(spec.variables) if not v.name.startswith(ROAD)]
+    if not pick:
+        return
+    params = [spec.variables[i] for i in pick]
+    columns = [model.param_names.index(v.name) for v in params]
 
     def full(rows):
         P = np.tile(base, (len(rows), 1))
         P[:, columns] = rows
         return P
 
-    corners = np.array(np.meshgrid(*[(v.low, v.high) for v in spec.variables], indexing="ij")).reshape(
+    corners = np.array(np.meshgrid(*[(v.low, v.high) for v in params], indexing="ij")).reshape(
         len(columns), -1).T if len(columns) <= 10 else np.zeros((0, len(columns)))
-    blocks = [corners] + [plan.rows(i, i + 65536) for i in range(0, plan.size, 65536)]
+    blocks = [corners] + [plan.rows(i, i + 65536)[:, pick] for i in range(0, plan.size, 65536)]
     for rows in blocks:
         bad = unstable_designs(model, full(rows), config.dt, config.method)
         if bad is None:
             continue
         i, limit, hz = bad
         row = rows[i]
-        culprit = next((v for j, v in enumerate(spec.variables)
-                        if unstable_designs(model, full(np.where(np.arange(len(row)) == j, row, [
-                            spec.baseline[w.name] for w in spec.variables])[None]), config.dt,
-                            config.method) is not None), spec.variables[0])
-        at = ", ".join(f"{v.name} = {x:.6g}" for v, x in zip(spec.variables, row))
+        nominal = [spec.baseline[v.name] for v in params]
+        culprit = next((v for j, v in enumerate(params)
+                        if unstable_designs(model, full(np.where(np.arange(len(row)) == j, row, nominal)[None]),
+                                            config.dt, config.method) is not None), params[0])
+        at = ", ".join(f"{v.name} = {x:.6g}" for v, x in zip(params, row))
         method = {"rk4": "RK4", "euler": "explicit Euler"}[config.method]
         why = (f"{method} is unstable at every dt there (an undamped mode)" if limit == 0 else
                f"simulation.dt = {config.dt:g} s is beyond {method}'s stability limit {limit:.4g} s "
@@ -425,7 +502,9 @@ class Sweep:
         self.contexts = Contexts(model, config.excitation, model.initial_state, self.kernel.capacity,
                                  config.params)
         self.base = model.param_vector(config.params)
-        self.columns = [model.param_names.index(v.name) for v in self.spec.variables]
+        self.model_vars = [i for i, v in enumerate(self.spec.variables) if not v.name.startswith(ROAD)]
+        self.road_vars = [i for i, v in enumerate(self.spec.variables) if v.name.startswith(ROAD)]
+        self.columns = [model.param_names.index(self.spec.variables[i].name) for i in self.model_vars]
 
     @property
     def capacity(self) -> int:
@@ -434,18 +513,33 @@ class Sweep:
     def params(self, rows: np.ndarray) -> np.ndarray:
         """Full parameter vectors (n × n_p) of designs ``rows``."""
         P = np.tile(self.base, (len(rows), 1))
-        P[:, self.columns] = rows
+        P[:, self.columns] = rows[:, self.model_vars]
         return P
+
+    def on_road(self, values) -> "Sweep":
+        """This evaluator (same kernel) on the road with the road variables at ``values``."""
+        other = copy.copy(self)
+        names = [self.spec.variables[i].name for i in self.road_vars]
+        other.config = with_road(self.config, names, values)
+        other.disturbance = other.config.simulation(compile=False).disturbance(self.config.params)
+        other.contexts = self.contexts.on_road(other.config.excitation)
+        other.road_vars = []
+        return other
 
     def evaluate(self, rows: np.ndarray) -> np.ndarray:
         """Metric values (n × n_metrics) of the designs ``rows`` (n × n_variables)."""
-        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.columns))
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.spec.variables))
         return next(self.stream([(0, rows)]))[1] if len(rows) else np.zeros((0, len(self.spec.metrics)))
 
     def stream(self, chunks):
         """Evaluate ``chunks`` (iterable of (key, rows)), yielding (key, values)
         in order. The kernel works on batch i + 1 in a background thread
-        (CasADi releases the GIL) while numpy measures batch i."""
+        (CasADi releases the GIL) while numpy measures batch i. With road
+        variables, each chunk's designs are evaluated in groups of one road
+        (the kernel shares the road between the designs of a call)."""
+        if self.road_vars:
+            yield from self._stream_roads(chunks)
+            return
         cap = self.capacity
         self.kernel.set_disturbance(self.disturbance, self.config.model.initial_state, self.dt)
         pending: list = []  # [key, values array, filled count, total]
@@ -487,6 +581,15 @@ class Sweep:
                 while pending and pending[0][2] == pending[0][3]:
                     key, vals, _, _ = pending.pop(0)
                     yield key, vals
+
+    def _stream_roads(self, chunks):
+        for key, rows in chunks:
+            values = np.empty((len(rows), len(self.spec.metrics)))
+            roads, group = np.unique(rows[:, self.road_vars], axis=0, return_inverse=True)
+            for g, road in enumerate(roads):
+                sel = np.flatnonzero(group.ravel() == g)
+                values[sel] = self.on_road(road).evaluate(rows[sel])
+            yield key, values
 
     def _submit(self, pool, job, slot):
         if job is None:
@@ -892,7 +995,8 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
                   f"{store.folder}; rerun the same command to resume", file=sys.stderr)
         raise
     table, best, nan = _finish(spec, values, plan.rows(0, points))
-    units = {v.name: config.model.param(v.name).unit for v in spec.variables}
+    units = {v.name: _road_unit(config, v.name) if v.name.startswith(ROAD) else config.model.param(v.name).unit
+             for v in spec.variables}
     units.update({c: _metrics.unit(c.rsplit(".", 1)[-1]) for c in spec.metrics + spec.scenario_columns})
     units.update({"wheel_lift_off": "", "feasible": ""})
     sens = sensitivity(spec, lambda rows: aggregate(spec, np.stack([e.evaluate(rows) for e in evaluators])))

@@ -548,3 +548,32 @@ def test_bad_scenarios_name_the_key(write_toml, run_cli, scenarios, key, fragmen
     assert err.value.key == key and fragment in err.value.problem, str(err.value)
     code, _, stderr = run_cli("sweep", path)
     assert code == 2 and len(stderr.strip().splitlines()) == 1
+
+
+def test_road_speed_as_a_variable_equals_single_simulations(write_toml):
+    """The column is named as the key; each design sees its own bump duration."""
+    text = QC.format(road="bump", t_end=1.5) + sweep_table(
+        "grid", "road.speed = { values = [5.0, 10.0, 20.0] }\ndamping = { values = [800.0, 3000.0] }",
+        'metrics = ["peak_displacement", "settling_time", "rms_acceleration"]')
+    config = load(write_toml(text))
+    result = S.sweep(config, workers=1)
+    frame = result.to_frame()
+    assert list(frame.columns[:2]) == ["road.speed", "damping"] and result.units["road.speed"] == "m/s"
+    for (speed, c), got in zip(frame[["road.speed", "damping"]].to_numpy(), frame[S.section(config).metrics].to_numpy()):
+        case = S.with_road(config, ["road.speed"], [speed])
+        ref = reference(case, [[c]], ["damping"], S.section(config).metrics)[0]
+        assert_same(got[None], ref[None])
+    assert frame.groupby("road.speed")["peak_displacement"].nunique().eq(2).all()
+
+
+@pytest.mark.parametrize("road,variable,fragment", [
+    ("step", "road.length = { values = [1.0, 2.0] }", "cannot vary on the step road"),
+    ("bump", "road.sped = { values = [1.0, 2.0] }", "cannot vary on the bump road"),
+    ("bump", "road.speed = { values = [10.0, 2000.0] }", "150"),
+    ("bump", "road.speed = { values = [10.0, 140.0] }\nroad.length = { values = [0.1, 2.0] }", "samples across the bump"),
+])
+def test_road_variables_that_cannot_vary_name_the_key(write_toml, road, variable, fragment):
+    config = load(write_toml(QC.format(road=road, t_end=1.0) + sweep_table("grid", variable)))
+    with pytest.raises(ConfigError) as err:
+        S.section(config)
+    assert err.value.key.startswith("sweep.variables.road.") and fragment in err.value.problem, str(err.value)
