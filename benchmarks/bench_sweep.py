@@ -82,6 +82,7 @@ def main():
         kernel_sweep = sweeps.Sweep(config, threads=args.workers)  # builds + compiles (cached on disk)
         build = time.perf_counter() - t0
         kernel = kernel_sweep.kernel
+        kernel.set_disturbance(kernel_sweep.disturbance, config.model.initial_state, kernel_sweep.dt)
         P = kernel_sweep.params(sweeps.section(config).plan.rows(0, kernel.capacity))
         kernel(P)
         reps = max(1, 2000 // kernel.capacity)

@@ -53,10 +53,16 @@ def _limits(result, metric: str):
 
 
 def _figure(n: int, cols: int = 3, width: float = 4.6, height: float = 3.8):
+    """A figure of n panels in rows of ``cols``, with fixed margins (in inches:
+    room for the labels and the title; ``tight_layout`` measured every tick
+    label and took a third of a sweep's plotting time)."""
     from matplotlib.figure import Figure
     cols = min(n, cols)
     rows = -(-n // cols)
-    fig = Figure(figsize=(width * cols, height * rows))
+    W, H = width * cols, height * rows
+    fig = Figure(figsize=(W, H))
+    fig.subplots_adjust(left=0.95 / W, right=1 - 0.25 / W, bottom=0.65 / H, top=1 - 0.8 / H,
+                        wspace=1.2 * cols / W, hspace=1.0 * rows / H)
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
@@ -70,7 +76,7 @@ def _title(result) -> str:
             " within the limits" if spec.constraints else "")
     label, scale = _metric_axis(result, spec.best)
     unit = label[label.rfind("(") + 1:-1]
-    at = ", ".join(f"{v.name.replace('_', ' ')} {best[v.name]:.4g}" for v in spec.variables)
+    at = ", ".join(f"{v.name.replace('_', ' ')} {best[v.name]:.5g}" for v in spec.variables)
     return (f"{result.name}: best {spec.best.replace('_', ' ')} {scale * best[spec.best]:.4g} {unit} at {at}"
             + (" (within the limits)" if spec.constraints else "")
             + (" – a wheel lifts off" if best.get("wheel_lift_off") else ""))
@@ -137,7 +143,6 @@ def heatmap(result):
         blank = " (white: NaN, not settled)" if not finite.all() else ""
         ax.set_title(metric.replace("_", " ") + blank, fontsize=10)
     fig.suptitle(_title(result), fontsize=10)
-    fig.tight_layout()
     return fig
 
 
@@ -177,7 +182,6 @@ def curves(result):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     fig.suptitle(_title(result), fontsize=10)
-    fig.tight_layout()
     return fig
 
 
@@ -206,7 +210,6 @@ def scatter(result, max_points: int = 5000):
             if j == 0:
                 ax.set_ylabel(label, fontsize=8)
     fig.suptitle(_title(result), fontsize=10)
-    fig.tight_layout()
     return fig
 
 
@@ -228,7 +231,6 @@ def tornado(result):
         ax.set_title(metric.replace("_", " "), fontsize=10)
     fig.suptitle(f"{result.name}: normalised sensitivity at the baseline (red: the metric grows with the "
                  "parameter)", fontsize=10)
-    fig.tight_layout()
     return fig
 
 
@@ -250,7 +252,6 @@ def sobol(result):
                     transform=ax.transAxes, ha="center", va="center", fontsize=9)
         ax.legend(fontsize=7)
     fig.suptitle(f"{result.name}: Sobol indices, {spec.samples} base samples (95 % intervals)", fontsize=10)
-    fig.tight_layout()
     return fig
 
 
@@ -270,8 +271,9 @@ def figures(result) -> dict:
     return figs
 
 
-def save(fig, path, dpi: int = 110):
-    """A figure to PNG, atomically (``susopt.io.atomic``)."""
+def save(fig, path, dpi: int = 100):
+    """A figure to PNG, atomically (``susopt.io.atomic``); zlib level 1: a
+    slightly larger file, encoded several times faster."""
     with io.atomic(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=dpi)
+        fig.savefig(fh, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
     return path
