@@ -139,10 +139,11 @@ class Kernel:
     The step of ``susopt.integrate.step_function`` and the output function
     ``model.h`` are replayed on columns of ``lanes`` designs
     (:func:`_vectorised`), ``K`` steps per block; the block is compiled
-    (``susopt.compile.compiled`` with :data:`NATIVE` flags; CasADi's VM without a
-    compiler), rolled over the horizon with ``mapaccum`` and mapped over the
-    threads with ``map(threads, "thread")``. Call :meth:`set_disturbance`
-    once, then the kernel with a parameter matrix.
+    (``susopt.compile.compiled`` with :data:`NATIVE` flags, its body rewritten
+    as one loop over the lanes by :meth:`_fuser`; CasADi's VM without a
+    compiler), rolled over the horizon with ``mapaccum`` (:func:`_roll`) and
+    mapped over the threads with ``map(threads, "thread")``. Call
+    :meth:`set_disturbance` (the road), then the kernel with a parameter matrix.
     """
 
     def __init__(self, model, n_steps: int, method: str, outputs, lanes: int, threads: int):

@@ -177,7 +177,7 @@ def test_available_metrics_are_the_summary_keys(kind, options, excitation):
     """The sweep offers exactly the metrics a single run reports."""
     from susopt import Simulation, roads
     model = build(kind, **options)
-    exc = roads.make(excitation, height=0.05 if kind != "sdof" else 2.0)
+    exc = roads.make(excitation, **({} if excitation == "none" else {"height": 0.05 if kind != "sdof" else 2.0}))
     traj = Simulation(model, exc, 2.0, 1e-3, compile=False).run()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
