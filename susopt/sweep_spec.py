@@ -122,9 +122,19 @@ class SweepSpec:
                 "scenarios": [[s.name, s.params, s.road] for s in self.scenarios]}
 
 
-def available_metrics(model, excitation) -> list[str]:
-    """The metric keys a sweep of ``model`` under ``excitation`` can record."""
-    return _metrics.available(model, excitation.kind)
+def available_metrics(model, excitation, params=None) -> list[str]:
+    """The metric keys a sweep of ``model`` under ``excitation`` can record:
+    the time-domain ones and, on an ISO 8608 road, the stationary ones
+    (``susopt.stationary``: exact, no simulation)."""
+    keys = _metrics.available(model, excitation.kind)
+    if excitation.kind == "iso8608":
+        from . import stationary
+        keys += stationary.available(model, params)
+    return keys
+
+
+def is_stationary(metric: str) -> bool:
+    return metric.startswith("stationary_") or metric.startswith("seat_stationary_")
 
 
 def section(config) -> SweepSpec:
@@ -138,7 +148,7 @@ def parse(table: Table, config) -> SweepSpec:
     against the budgets and the integrator's stability at every design."""
     model = config.model
     method = table.get("method", "grid", "str", choices=METHODS)
-    available = available_metrics(model, config.excitation)
+    available = available_metrics(model, config.excitation, config.params)
     metrics = table.get("metrics", available, "list[str]")
     if not metrics:
         raise table.error("metrics", "must list at least one metric")
@@ -176,7 +186,9 @@ def parse(table: Table, config) -> SweepSpec:
             raise ctable.error(name, f"not a metric of this sweep{hint(name, available, 'available')}")
         constraints[name] = ctable.get(name, check=lambda v: None if v > 0 else f"must be > 0, got {v!r}")
     metrics += [m for m in constraints if m not in metrics]
-    if LIFT_OFF in available and LIFT_OFF not in metrics:
+    if any(is_stationary(m) for m in metrics):
+        _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
+    if LIFT_OFF in available and LIFT_OFF not in metrics and not all(map(is_stationary, metrics)):
         metrics.append(LIFT_OFF)
     chunk = table.get("chunk", 1024, "int", check=lambda v: None if 0 < v <= 1_000_000 else
                       f"must be in 1 .. 1000000, got {v}")
@@ -376,9 +388,20 @@ def _check_disturbance(config, variables, vtable):
                                    "delay); sweeping it is not supported yet")
 
 
+def _check_stationary(table: Table, config, keys):
+    """Refuse stationary metrics the model or road cannot give (a nonlinear
+    model, tyre damping with the tyre-load ratio, ...), with the
+    ``susopt.stationary`` message, by computing them at the config's values."""
+    from . import stationary
+    try:
+        stationary.metrics(config.model, config.params, config.excitation, keys)
+    except stationary.StationaryError as exc:
+        raise table.error("metrics", str(exc)) from None
+
+
 def kernel_outputs(model, metrics) -> list[str]:
     """The model outputs the kernel records for ``metrics`` (displacements always: the metric context)."""
-    roles = ["displacement", *(_metrics.REGISTRY[m].role for m in metrics)]
+    roles = ["displacement", *(_metrics.REGISTRY[m].role for m in metrics if not is_stationary(m))]
     return list(dict.fromkeys(n for r in dict.fromkeys(roles) for n in model.roles[r]))
 
 

@@ -49,14 +49,17 @@ from .errors import ConfigError
 from .results import Result
 from .sampling import sobol_indices
 from .sweep_spec import (AGGREGATES, LIFT_OFF, ROAD, WORK_BUDGET, Scenario, SweepSpec,  # noqa: F401 (public)
-                         available_metrics, kernel_outputs, parse, road_unit, section, with_road)
+                         available_metrics, is_stationary, kernel_outputs, parse, road_unit, section,
+                         with_road)
 
 # -- evaluation -------------------------------------------------------------------------------
 class Sweep:
     """The compiled evaluation of a config's [sweep]: ``evaluate(rows)``
     returns the metric values (n × n_metrics) of designs given as values of
     the sweep variables (n × n_variables), the other parameters at the
-    config's values."""
+    config's values. Time-domain metrics come from the compiled rollout
+    (``kernel``; none is built for a sweep of stationary metrics only), the
+    stationary ones from ``susopt.stationary.batch`` (exact, per design)."""
 
     def __init__(self, config, threads: int | None = None, spec: SweepSpec | None = None, kernel=None):
         self.config = config
@@ -64,9 +67,22 @@ class Sweep:
         model = config.model
         self.simulation = sim = config.simulation(compile=False)
         self.t, self.dt = sim.t, sim.dt
-        roles = [_metrics.REGISTRY[m].role for m in self.spec.metrics]
+        self.time_metrics = [m for m in self.spec.metrics if not is_stationary(m)]
+        self.stationary_metrics = [m for m in self.spec.metrics if is_stationary(m)]
+        self._time_cols = [self.spec.metrics.index(m) for m in self.time_metrics]
+        self._stat_cols = [self.spec.metrics.index(m) for m in self.stationary_metrics]
+        self.base = model.param_vector(config.params)
+        self.model_vars = [i for i, v in enumerate(self.spec.variables) if not v.name.startswith(ROAD)]
+        self.road_vars = [i for i, v in enumerate(self.spec.variables) if v.name.startswith(ROAD)]
+        self.columns = [model.param_names.index(self.spec.variables[i].name) for i in self.model_vars]
+        names = [v.name for v in self.spec.variables]
+        self._speed = names.index(ROAD + "speed") if ROAD + "speed" in names else None
+        self.kernel = self.contexts = None
+        if not self.time_metrics:
+            return
+        roles = [_metrics.REGISTRY[m].role for m in self.time_metrics]
         self.role_outputs = {r: model.roles[r] for r in dict.fromkeys(["displacement", *roles])}
-        self.outputs = outputs = kernel_outputs(model, self.spec.metrics)
+        self.outputs = outputs = kernel_outputs(model, self.time_metrics)
         index = [[outputs.index(o) for o in names] for names in self.role_outputs.values()]
         self._picks = {r: slice(i[0], i[-1] + 1) if i == list(range(i[0], i[-1] + 1)) else i
                        for r, i in zip(self.role_outputs, index)}  # views where the outputs are adjacent
@@ -79,14 +95,10 @@ class Sweep:
         self.disturbance = sim.disturbance(config.params)
         self.contexts = Contexts(model, config.excitation, model.initial_state, self.kernel.capacity,
                                  config.params)
-        self.base = model.param_vector(config.params)
-        self.model_vars = [i for i, v in enumerate(self.spec.variables) if not v.name.startswith(ROAD)]
-        self.road_vars = [i for i, v in enumerate(self.spec.variables) if v.name.startswith(ROAD)]
-        self.columns = [model.param_names.index(self.spec.variables[i].name) for i in self.model_vars]
 
     @property
     def capacity(self) -> int:
-        return self.kernel.capacity
+        return self.kernel.capacity if self.kernel else 4096
 
     def params(self, rows: np.ndarray) -> np.ndarray:
         """Full parameter vectors (n × n_p) of designs ``rows``."""
@@ -99,8 +111,9 @@ class Sweep:
         other = copy.copy(self)
         names = [self.spec.variables[i].name for i in self.road_vars]
         other.config = with_road(self.config, names, values)
-        other.disturbance = other.config.simulation(compile=False).disturbance(self.config.params)
-        other.contexts = self.contexts.on_road(other.config.excitation)
+        if self.kernel:
+            other.disturbance = other.config.simulation(compile=False).disturbance(self.config.params)
+            other.contexts = self.contexts.on_road(other.config.excitation)
         other.road_vars = []
         return other
 
@@ -115,9 +128,42 @@ class Sweep:
         (CasADi releases the GIL) while numpy measures batch i. With road
         variables, each chunk's designs are evaluated in groups of one road
         (the kernel shares the road between the designs of a call)."""
+        if not self.time_metrics:
+            for key, rows in chunks:
+                yield key, self._stationary(rows)
+            return
         if self.road_vars:
             yield from self._stream_roads(chunks)
             return
+        if not self.stationary_metrics:
+            yield from self._stream_time(chunks)
+            return
+        held = {}
+
+        def remember():
+            for key, rows in chunks:
+                held[key] = rows
+                yield key, rows
+
+        for key, values in self._stream_time(remember()):
+            rows = held.pop(key)
+            full = np.empty((len(rows), len(self.spec.metrics)))
+            full[:, self._time_cols] = values
+            full[:, self._stat_cols] = self._stationary(rows)
+            yield key, full
+
+    def _stationary(self, rows) -> np.ndarray:
+        """The stationary metrics (n × n_stationary) of the designs ``rows``
+        (``road.speed`` per design when it is a variable)."""
+        from . import stationary
+        speed = None if self._speed is None else rows[:, self._speed]
+        values = stationary.batch(self.config.model, self.config.excitation, self.stationary_metrics,
+                                  self.params(rows), speed=speed)
+        return np.column_stack([values[k] for k in self.stationary_metrics]) if len(rows) else \
+            np.zeros((0, len(self.stationary_metrics)))
+
+    def _stream_time(self, chunks):
+        """:meth:`stream` of the time-domain metrics (the compiled rollout)."""
         cap = self.capacity
         self.kernel.set_disturbance(self.disturbance, self.config.model.initial_state, self.dt)
         pending: list = []  # [key, values array, filled count, total]
@@ -125,7 +171,7 @@ class Sweep:
         def batches():
             buf, owners, held = [], [], 0
             for key, rows in chunks:
-                entry = [key, np.empty((len(rows), len(self.spec.metrics))), 0, len(rows)]
+                entry = [key, np.empty((len(rows), len(self.time_metrics))), 0, len(rows)]
                 pending.append(entry)
                 start = 0
                 while start < len(rows):
@@ -191,9 +237,9 @@ class Sweep:
             m = min(B, n - lo)
             Yt = Y[tau, :m].transpose(1, 0, 2)  # (outputs, designs, time), a view
             series = {r: Yt[pick] for r, pick in self._picks.items()}
-            values = _metrics.evaluate(self.spec.metrics, series, self.t, final[lo:lo + m].T,
+            values = _metrics.evaluate(self.time_metrics, series, self.t, final[lo:lo + m].T,
                                        amplitude[lo:lo + m].T, self.config.excitation.onset, self.config.band)
-            results.append(np.column_stack([values[name] for name in self.spec.metrics]))
+            results.append(np.column_stack([values[name] for name in self.time_metrics]))
         return np.vstack(results)
 
 
@@ -261,7 +307,7 @@ class SweepResult(Result):
     elapsed: float
     workers: int | None
     scheduler: str | None
-    lanes: int
+    lanes: int | None
     files: list[str] = field(default_factory=list)
 
     @property
@@ -577,13 +623,22 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
     table, best, nan = _finish(spec, values, plan.rows(0, points))
     units = {v.name: road_unit(config, v.name) if v.name.startswith(ROAD) else config.model.param(v.name).unit
              for v in spec.variables}
-    units.update({c: _metrics.unit(c.rsplit(".", 1)[-1]) for c in spec.metrics + spec.scenario_columns})
+    units.update({c: metric_unit(c.rsplit(".", 1)[-1]) for c in spec.metrics + spec.scenario_columns})
     units.update({"wheel_lift_off": "", "feasible": ""})
     sens = sensitivity(spec, lambda rows: aggregate(spec, np.stack([e.evaluate(rows) for e in evaluators])))
     sobol = sobol_table(aggregate(spec, values), spec) if spec.method == "sobol" else None
     resumed = n_cases * n_chunks - sum(map(len, todo))
-    return SweepResult(config.name, spec, units, table, best, sens, sobol, nan, digest, computed,
-                       resumed, elapsed, kernel.threads if not scheduler else None, scheduler, kernel.lanes)
+    return SweepResult(config.name, spec, units, table, best, sens, sobol, nan, digest, computed, resumed,
+                       elapsed, kernel.threads if kernel and not scheduler else None, scheduler,
+                       kernel.lanes if kernel else None)
+
+
+def metric_unit(metric: str) -> str:
+    """Unit of a time-domain or stationary metric key."""
+    if is_stationary(metric):
+        from . import stationary
+        return stationary.UNITS.get(metric, "")
+    return _metrics.unit(metric)
 
 
 class Progress:

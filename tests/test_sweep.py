@@ -577,3 +577,52 @@ def test_road_variables_that_cannot_vary_name_the_key(write_toml, road, variable
     with pytest.raises(ConfigError) as err:
         S.section(config)
     assert err.value.key.startswith("sweep.variables.road.") and fragment in err.value.problem, str(err.value)
+
+
+ISO = """
+[model]
+kind = "quarter_car"
+[road]
+kind = "iso8608"
+class = "C"
+speed = 20.0
+[simulation]
+t_end = 2.0
+dt = 0.001
+"""
+
+
+def test_stationary_metrics_sweep_with_road_speed(write_toml):
+    """Stationary metrics need no kernel; each design (and its speed) equals a
+    single ``susopt.stationary.metrics`` call."""
+    from susopt import stationary
+    keys = ["stationary_rms_acceleration", "stationary_rms_suspension_travel", "stationary_rms_tire_load_ratio"]
+    text = ISO + sweep_table("lhs", "damping = { min = 500.0, max = 5000.0 }\n\"road.speed\" = { min = 5.0, max = 40.0 }",
+                             f'samples = 200\nmetrics = {keys}\nbest = "stationary_rms_acceleration"')
+    config = load(write_toml(text))
+    result = S.sweep(config)
+    assert result.lanes is None and result.units["stationary_rms_acceleration"] == "m/s²"
+    frame = result.to_frame()
+    for c, v, *got in frame[["damping", "road.speed", *keys]].to_numpy()[::40]:
+        road = S.with_road(config, ["road.speed"], [v]).excitation
+        ref = stationary.metrics(config.model, {**config.params, "damping": c}, road, keys)
+        np.testing.assert_allclose(got, [ref[k] for k in keys], rtol=1e-12)
+
+
+def test_stationary_and_time_metrics_together(write_toml):
+    keys = ["stationary_rms_acceleration", "rms_acceleration"]
+    config = load(write_toml(ISO + sweep_table("grid", "damping = { values = [800.0, 2000.0, 4000.0] }",
+                                               f"metrics = {keys}")))
+    frame = S.sweep(config, workers=1).to_frame()
+    assert list(frame.columns) == ["damping", *keys, "max_tire_load_ratio", "wheel_lift_off"]
+    # a 2 s seeded road against the exact stationary value: the same order of magnitude
+    ratio = frame["rms_acceleration"] / frame["stationary_rms_acceleration"]
+    assert ((ratio > 0.3) & (ratio < 3)).all()
+
+
+def test_stationary_metric_off_an_iso_road_is_refused(write_toml):
+    config = load(write_toml(QC.format(road="bump", t_end=1.0) + sweep_table(
+        "grid", "damping = { values = [800.0, 2000.0] }", 'metrics = ["stationary_rms_acceleration"]')))
+    with pytest.raises(ConfigError) as err:
+        S.section(config)
+    assert err.value.key == "sweep.metrics" and "stationary_rms_acceleration" in err.value.problem
