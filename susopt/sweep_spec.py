@@ -260,17 +260,19 @@ def with_road(config, names, values):
 
 
 def _check_roads(config, spec: SweepSpec, vtable: Table):
-    """The integrator and road-resolution checks of ``susopt.config.check_step``
-    for every distinct road of the plan (e.g. a bump too short for dt at the
-    highest speed), naming the road variable."""
+    """The road-resolution check of ``susopt.config.check_step`` (samples per
+    bump or sine period) at the corners of the road variables' box: the
+    feature time (length / speed, 1 / frequency) is monotonic in each key, so
+    its shortest value is at a corner. The integrator's stability does not
+    depend on the road (checked per design by :func:`_check_stability`)."""
     from .config import check_step
     cols = [i for i, v in enumerate(spec.variables) if v.name.startswith(ROAD)]
     if not cols:
         return
     names = [spec.variables[i].name for i in cols]
-    roads_ = np.unique(np.vstack([spec.plan.rows(i, i + 65536)[:, cols] for i in range(0, spec.plan.size, 65536)]),
-                       axis=0)
-    for values in roads_:
+    corners = np.array(np.meshgrid(*[(spec.variables[i].low, spec.variables[i].high) for i in cols],
+                                   indexing="ij")).reshape(len(cols), -1).T
+    for values in corners:
         case = with_road(config, names, values)
         try:
             check_step(config.path, config.model, config.params, case.excitation, config.dt, config.method)
