@@ -369,7 +369,8 @@ def _variable(t: Table, name: str, param, ranged: bool) -> Variable:
                 raise t.error("min", f"must be > 0 for log spacing, got {low!r}")
             values = (np.geomspace if spacing == "log" else np.linspace)(low, high, points).tolist()
     t.finish()
-    for value in (low, high) if values is None else values:
+    explicit = values is not None and "values" in t
+    for value in values if explicit else (low, high):  # a generated axis lies between its checked ends
         problem = param.check(value) if param.check else None
         if problem:
             raise t.error("values" if "values" in t else ("min" if value == low else "max"), problem)
