@@ -7,15 +7,19 @@ rolled over the horizon with ``mapaccum`` and mapped over ``threads`` CPU
 threads with CasADi ``map(..., "thread")``. :class:`Contexts` is
 :meth:`susopt.simulation.Simulation.context` for a whole batch of parameter
 vectors (final values and band amplitudes of the primary displacements).
+:func:`unstable_designs` checks the integrator's stability for every design of a
+batch before any is computed.
 """
 
 from __future__ import annotations
+
+import copy
 
 import casadi as ca
 import numpy as np
 
 from .compile import Evaluator, compiled
-from .integrate import step_function
+from .integrate import _STABILITY_POLYNOMIAL, stability_limit, step_function
 from .roads import Step
 from .simulation import band_reference
 
@@ -56,6 +60,40 @@ def _vectorised(f: ca.Function, args: list[list[ca.MX]]) -> list[list[ca.MX]]:
     return out
 
 
+C_OPS = {ca.OP_ADD: "({0}+{1})", ca.OP_SUB: "({0}-{1})", ca.OP_MUL: "({0}*{1})", ca.OP_DIV: "({0}/{1})",
+         ca.OP_NEG: "(-{0})", ca.OP_SQ: "({0}*{0})", ca.OP_TWICE: "(2.*{0})", ca.OP_INV: "(1./{0})",
+         ca.OP_SQRT: "sqrt({0})", ca.OP_FABS: "fabs({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})",
+         ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TANH: "tanh({0})", ca.OP_POW: "pow({0},{1})",
+         ca.OP_CONSTPOW: "pow({0},{1})", ca.OP_FMIN: "fmin({0},{1})", ca.OP_FMAX: "fmax({0},{1})",
+         ca.OP_ASSIGN: "{0}"}
+"""C expression of each SX operation the fused kernel writes (what CasADi's own code generator emits)."""
+
+
+def _scalar_code(f: ca.Function, args: list[list[str]], lines: list[str]) -> list[list[str]]:
+    """Append the SX algorithm of ``f`` to ``lines`` as C statements on
+    scalars, ``args[i][k]`` the C expression of non-zero k of input i;
+    returns the expressions of the output non-zeros. KeyError for an
+    operation outside :data:`C_OPS`."""
+    work: dict[int, str] = {}
+    out = [[None] * f.nnz_out(i) for i in range(f.n_out())]
+    for k in range(f.n_instructions()):
+        op, i_in, i_out = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_INPUT:
+            work[i_out[0]] = args[i_in[0]][i_in[1]]
+        elif op == ca.OP_OUTPUT:
+            out[i_out[0]][i_out[1]] = work[i_in[0]]
+        else:
+            name = f"t{len(lines)}"
+            if op == ca.OP_CONST:
+                value = float(f.instruction_constant(k))
+                expr = repr(value) if np.isfinite(value) else C_OPS[None]  # KeyError: CasADi's code
+            else:
+                expr = C_OPS[op].format(*(work[i] for i in i_in))
+            lines.append(f"    const casadi_real {name} = {expr};")
+            work[i_out[0]] = name
+    return out
+
+
 BLOCK_OPERATIONS = 800
 """Target number of element-wise operations per compiled block (compile time grows with it)."""
 
@@ -71,6 +109,29 @@ def _block_steps(n_steps: int, step_operations: int) -> int:
     return target
 
 
+def _roll(block: ca.Function, n: int, X0, W, P, H):
+    """(final state, outputs) of ``n`` chained calls of ``block``
+    (X, w, P, h) -> (X_next, Y), call k taking column k of W: the result of
+    ``block.mapaccum(n)``, built as m calls of an m-call mapaccum (m ≈ √n)
+    plus the rest. The calls and their order are the same; CasADi builds one
+    n-call mapaccum in time growing faster than n (3.2 s for n = 1250 here,
+    0.15 s nested), which was most of a sweep's start-up."""
+    nx = block.size2_in(0)
+    m = max(1, int(round(np.sqrt(n))))
+    q, r = divmod(n, m)
+    Xs, Ws = ca.MX.sym("X", block.sparsity_in(0)), ca.MX.sym("W", block.size1_in(1), m)
+    Ps, Hs = ca.MX.sym("P", block.sparsity_in(2)), ca.MX.sym("h")
+    Xa, Ya = block.mapaccum(f"{block.name()}_x{m}", m)(Xs, Ws, ca.repmat(Ps, 1, m), ca.repmat(Hs, 1, m))
+    group = ca.Function(f"{block.name()}_group", [Xs, Ws, Ps, Hs], [Xa[:, -nx:], Ya])
+    Xq, Y = group.mapaccum(f"{block.name()}_x{m}x{q}", q)(X0, W[:, :q * m], ca.repmat(P, 1, q), ca.repmat(H, 1, q))
+    xN, pieces = Xq[:, -nx:], [Y]
+    if r:
+        Xr, Yr = block.mapaccum(f"{block.name()}_x{r}", r)(xN, W[:, q * m:], ca.repmat(P, 1, r), ca.repmat(H, 1, r))
+        xN = Xr[:, -nx:]
+        pieces.append(Yr)
+    return xN, ca.horzcat(*pieces)
+
+
 class Kernel:
     """Outputs ``outputs`` of ``model`` on the grid t_k = k·dt, k = 0..N,
     for ``threads`` × ``lanes`` designs per call, without actuator forces.
@@ -78,10 +139,11 @@ class Kernel:
     The step of ``susopt.integrate.step_function`` and the output function
     ``model.h`` are replayed on columns of ``lanes`` designs
     (:func:`_vectorised`), ``K`` steps per block; the block is compiled
-    (``susopt.compile.compiled`` with :data:`NATIVE` flags; CasADi's VM without a
-    compiler), rolled over the horizon with ``mapaccum`` and mapped over the
-    threads with ``map(threads, "thread")``. Call :meth:`set_disturbance`
-    once, then the kernel with a parameter matrix.
+    (``susopt.compile.compiled`` with :data:`NATIVE` flags, its body rewritten
+    as one loop over the lanes by :meth:`_fuser`; CasADi's VM without a
+    compiler), rolled over the horizon with ``mapaccum`` (:func:`_roll`) and
+    mapped over the threads with ``map(threads, "thread")``. Call
+    :meth:`set_disturbance` (the road), then the kernel with a parameter matrix.
     """
 
     def __init__(self, model, n_steps: int, method: str, outputs, lanes: int, threads: int):
@@ -99,9 +161,8 @@ class Kernel:
         self.K = K = _block_steps(self.n_steps, ops)
         self.n_blocks, remainder = divmod(self.n_steps, K)
         tag = f"{model.kind}_{method}_{'_'.join(map(str, sel))}_{self.lanes}"
-        blocks = [compiled(self._block(K, f"sweep_block_{tag}_{K}"), NATIVE)]
-        if remainder:
-            blocks.append(compiled(self._block(remainder, f"sweep_block_{tag}_{remainder}"), NATIVE))
+        blocks = [compiled(self._block(k, f"sweep_block_{tag}_{k}"), NATIVE, self._fuser(k))
+                  for k in ((K, remainder) if remainder else (K,))]
         self.remainder = remainder
 
         B = self.lanes
@@ -111,9 +172,8 @@ class Kernel:
         wN = ca.MX.sym("wN", nw)
         P = ca.MX.sym("P", B, npar)
         H = ca.MX.sym("h")
-        X, Y = blocks[0].mapaccum("sweep_horizon", self.n_blocks)(
-            ca.repmat(x0.T, B, 1), WB, ca.repmat(P, 1, self.n_blocks), ca.repmat(H, 1, self.n_blocks))
-        xN, pieces = X[:, -nx:], [Y]
+        xN, Y = _roll(blocks[0], self.n_blocks, ca.repmat(x0.T, B, 1), WB, P, H)
+        pieces = [Y]
         if remainder:
             xN, Yr = blocks[1](xN, WR, P, H)
             pieces.append(Yr)
@@ -136,6 +196,42 @@ class Kernel:
             ys += _vectorised(self._h, [xs, wk[:nw], ps])[0]
             xs = _vectorised(self._step, [xs, wk, ps, [H]])[0]
         return ca.Function(name, [X, w, P, H], [ca.horzcat(*xs), ca.horzcat(*ys)])
+
+    def _fuser(self, K: int):
+        """A ``susopt.compile.compiled`` transform: the block's body as ONE loop
+        over the lanes with the scalar operations of the step and output
+        functions inside (:func:`_fused_body`), instead of CasADi's one loop per
+        operation over work arrays. The same operations in the same order (the
+        outputs are bit-identical; the tests compare them with single runs);
+        the compiler vectorises the lane loop with every intermediate in
+        registers. Measured on the quarter car: compile 11 s -> 1 s per block,
+        the kernel about 15 % faster. None (CasADi's code) if the model uses an
+        operation :data:`C_OPS` does not list."""
+        model = self.model
+        nx, nw, npar = model.x.numel(), model.w.numel(), model.p.numel()
+        B, lines = self.lanes, []
+        xs = [f"X[b+{i * B}]" for i in range(nx)]
+        ps = [f"P[b+{i * B}]" for i in range(npar)]
+        ny = len(self.outputs)
+        try:
+            for k in range(K):
+                wk = [f"W[{j}]" for j in range(3 * nw * k, 3 * nw * (k + 1))]
+                ys = _scalar_code(self._h, [xs, wk[:nw], ps], lines)[0]
+                lines += [f"    Y[b+{(k * ny + o) * B}] = {y};" for o, y in enumerate(ys)]
+                xs = _scalar_code(self._step, [xs, wk, ps, ["h"]], lines)[0]
+        except KeyError:
+            return None
+        lines += [f"    Xn[b+{i * B}] = {x};" for i, x in enumerate(xs)]
+        body = ("static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
+                "int mem) {\n  const casadi_real *restrict X = arg[0], *restrict W = arg[1], *restrict P = arg[2];\n"
+                "  const casadi_real h = arg[3][0];\n  casadi_real *restrict Xn = res[0], *restrict Y = res[1];\n"
+                f"  int b;\n  for (b = 0; b < {B}; ++b) {{\n" + "\n".join(lines) + "\n  }\n  return 0;\n}\n")
+
+        def transform(source: str) -> str:
+            start = source.index("static int casadi_f0(")
+            return source[:start] + body + source[source.index("\n}\n", start) + 3:]
+
+        return transform
 
     def set_disturbance(self, W: np.ndarray, x0: np.ndarray, dt: float):
         """The shared inputs: W (3 n_w × N, ``Simulation.disturbance``), x0, dt (s)."""
@@ -181,8 +277,16 @@ class Contexts:
         def steady_input(value):
             return model.excitation_samples(Step(height=value, start=0.0), np.array([1e9]), params)[:, 0]
 
+        self._steady_input = steady_input
         self.w_final = steady_input(excitation.final)
         self.w_height = steady_input(excitation.height)
+
+    def on_road(self, excitation) -> "Contexts":
+        """The same contexts for another road of the same kind (its final value and height)."""
+        other = copy.copy(self)
+        other.excitation = excitation
+        other.w_final, other.w_height = self._steady_input(excitation.final), self._steady_input(excitation.height)
+        return other
 
     def __call__(self, P: np.ndarray):
         nx, nw, nd, n = self.model.x.numel(), self.model.w.numel(), self.n_disp, len(P)
@@ -201,4 +305,42 @@ class Contexts:
         return final, band_reference(self.excitation.kind, final, y0, lambda: steady(self.w_height))
 
 
-# -- batch evaluation -------------------------------------------------------------------------
+_STATE_MATRIX: dict = {}  # (model id, n) -> (model, mapped Function of A); the model kept alive
+
+
+def _state_matrix(model, n: int) -> ca.Function:
+    """p (n_p × n) -> the linearised A (n_x² × n, column-major) of n designs at the equilibrium."""
+    key = (id(model), n)
+    if key not in _STATE_MATRIX:
+        x, u, w, p = model.x, model.u, model.w, model.p
+        zero = ca.vertcat(x, u, w)
+        A = ca.substitute(ca.densify(ca.vec(ca.jacobian(model.rhs, x))), zero, ca.DM.zeros(zero.numel()))
+        _STATE_MATRIX[key] = (model, ca.Function("sweep_state_matrix", [p], [A]).map(n))
+    return _STATE_MATRIX[key][1]
+
+
+def unstable_designs(model, P: np.ndarray, dt: float, method: str):
+    """The first design of P (n × n_p) the integrator cannot step stably at
+    ``dt``: (index, stability limit in s, fastest mode in Hz), or None.
+
+    A design is unstable when |R(dt λ)| > 1 (R the method's stability
+    polynomial) for an eigenvalue λ of its A with Re λ < 0 or on the imaginary
+    axis (the rule of :func:`susopt.integrate.stability_limit`, vectorised: one
+    ``np.linalg.eigvals`` call for the whole batch, about 2 µs per design of
+    the quarter car)."""
+    n, nx = len(P), model.x.numel()
+    if not n:
+        return None
+    A = np.asarray(_state_matrix(model, n)(P.T)).reshape((nx, nx, n), order="F").transpose(2, 0, 1)
+    lam = np.linalg.eigvals(A)
+    mag = np.abs(lam)
+    decaying = (mag > 0) & ~(lam.real > 1e-12 * mag)
+    coeff = _STABILITY_POLYNOMIAL[method]
+    growth = np.abs(np.polyval(coeff[::-1], dt * lam))
+    bad = np.flatnonzero((decaying & (growth > 1 + 1e-9)).any(axis=1))
+    for i in bad:
+        limit = stability_limit(lam[i], method)
+        if dt > limit:
+            return int(i), limit, float(mag[i].max() / (2 * np.pi))
+    return None
+
