@@ -190,7 +190,8 @@ def sobol_indices(values: np.ndarray, d: int, resamples: int = 999, confidence: 
 
         with np.errstate(invalid="ignore", divide="ignore"):
             boot = bootstrap([np.arange(n)], statistic, method="percentile", n_resamples=resamples,
-                             confidence_level=confidence, rng=np.random.default_rng(seed))
+                             confidence_level=confidence,  # random_state: scipy < 1.15 has no rng=
+                             random_state=np.random.default_rng(seed))
         half = norm.ppf(0.5 + confidence / 2) * boot.standard_error
         out["S1"][ok], out["ST"][ok] = est.first_order, est.total_order
         out["S1_conf"][ok], out["ST_conf"][ok] = half[0], half[1]
