@@ -10,6 +10,13 @@ nav:
       - guide/tune.md
       - guide/sweep.md
       - guide/control.md
+  - Capabilities in depth:
+      - "Tuning: formulation, scenarios": tune.md
+      - "Sweeps: plans, scenarios, speed": sweep.md
+      - "Controller kit and export to C": control.md
+      - "Nonlinear force elements": nonlinear.md
+      - "Stationary random-road metrics": stationary.md
+      - "Identification from measured data": identify.md
   - Reference:
       - cli.md
       - configuration.md
@@ -22,5 +29,6 @@ nav:
   - Python API:
       - api/index.md
       - api/*.md
+  - architecture.md
   - development.md
   - "*"

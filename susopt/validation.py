@@ -250,9 +250,10 @@ def observed_order(dts, errors, floor: float) -> tuple[float, list[int]]:
 def run(config, levels: int = LEVELS, progress=None) -> dict:
     """Errors of RK4 and Euler on the ladder and their observed orders.
 
-    Every run of the ladder integrates the same number of steps as the
-    finest one (its horizon is longer; only the first ``t_end`` is compared),
-    so one compiled rollout per method serves every dt. ``progress``
+    For models of more than four states every run of the ladder integrates
+    the same number of steps as the finest one (its horizon is longer; only
+    the first ``t_end`` is compared), so one compiled rollout per method
+    serves every dt; smaller models run on CasADi's virtual machine. ``progress``
     receives one line per finished run."""
     say = progress or (lambda line: None)
     dts = ladder(config, levels)
@@ -262,11 +263,13 @@ def run(config, levels: int = LEVELS, progress=None) -> dict:
     y_ref_fine, ref_name, ref_error = reference(config, t_fine)
     say(f"reference: {ref_name} (its own error about {ref_error:.2g} m)")
     n_fine = t_fine.size - 1
+    compiled = len(config.model.states) > 4  # small models: the VM beats a compile per method
     for method in METHODS:
         errors = []
         for dt in dts:
             stride = int(round(dt / dts[-1]))
-            sim = Simulation(config.model, config.excitation, n_fine * dt, dt, method)
+            horizon = n_fine * dt if compiled else config.t_end
+            sim = Simulation(config.model, config.excitation, horizon, dt, method, compile=compiled)
             n = int(np.ceil(config.t_end / dt - 1e-9)) + 1
             y_ref = y_ref_fine[:, ::stride][:, :n]
             traj = sim.run(config.params)
