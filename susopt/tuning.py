@@ -436,12 +436,13 @@ class TuneResult(Result):
 
     def to_frame(self):
         """Baseline and tuned trajectories side by side (``trajectory.csv``):
-        column ``t``, then ``baseline_<column>`` and ``tuned_<column>`` (with
-        scenarios ``<scenario>_baseline_<column>``, ``<scenario>_tuned_<column>``)."""
+        column ``t``, then ``baseline.<column>`` and ``tuned.<column>`` (with
+        scenarios ``<scenario>.baseline.<column>``, ``<scenario>.tuned.<column>``;
+        the qualifier-dot scheme of every command's tables)."""
         import pandas as pd
-        frames = {label.replace(": ", "_"): traj.frame() for label, traj in self.trajectories.items()}
+        frames = {label.replace(": ", "."): traj.frame() for label, traj in self.trajectories.items()}
         first = next(iter(frames.values()))
-        return pd.concat([first[["t"]], *(f.drop(columns="t").add_prefix(f"{label}_") for label, f in frames.items())],
+        return pd.concat([first[["t"]], *(f.drop(columns="t").add_prefix(f"{label}.") for label, f in frames.items())],
                          axis=1)
 
     def pareto_frame(self):

@@ -241,8 +241,8 @@ def test_default_config_cli(run_cli, tmp_path, sim, config):
         assert c["satisfied"] and c["value"] == tuned[metric] and c["value"] >= c["limit"] * (1 - 1e-4)
     assert result["objective"]["tuned"] < result["objective"]["baseline"]
     frame = pd.read_csv(out / "trajectory.csv")
-    assert {"t", "baseline_body_displacement", "tuned_body_displacement", "tuned_suspension_travel"} <= set(frame)
-    assert np.abs(frame["tuned_body_displacement"].abs().max() - tuned["peak_displacement"]) < 1e-15
+    assert {"t", "baseline.body_displacement", "tuned.body_displacement", "tuned.suspension_travel"} <= set(frame)
+    assert np.abs(frame["tuned.body_displacement"].abs().max() - tuned["peak_displacement"]) < 1e-15
     assert (out / "comparison.png").stat().st_size > 10000
 
 

@@ -43,8 +43,8 @@ def test_path_and_config_agree(result, tmp_path):
 
 def test_frame_and_figures(result):
     frame = result.to_frame()
-    assert {"t", "baseline_body_displacement", "tuned_body_displacement"} <= set(frame)
-    assert np.abs(frame["tuned_body_displacement"]).max() == result.tuned["peak_displacement"]
+    assert {"t", "baseline.body_displacement", "tuned.body_displacement"} <= set(frame)
+    assert np.abs(frame["tuned.body_displacement"]).max() == result.tuned["peak_displacement"]
     figures = result.plot()
     assert list(figures) == ["comparison"]
     fig = figures["comparison"]

@@ -125,8 +125,8 @@ def test_cli_tunes_skyhook_gain_no_worse_than_grid(tmp_path, plain, capsys):
         assert result["tuned"][key] == pytest.approx(again[key], rel=1e-12)
     assert result["baseline"]["peak_displacement"] == pytest.approx(plain(3000.0)["peak_displacement"], rel=1e-12)
     frame = pd.read_csv(tmp_path / "trajectory.csv")
-    assert {"t", "baseline_body_displacement", "tuned_body_displacement", "tuned_force"} <= set(frame)
-    assert np.abs(frame["tuned_force"]).max() == pytest.approx(again["max_force"], rel=1e-12)
+    assert {"t", "baseline.body_displacement", "tuned.body_displacement", "tuned.force"} <= set(frame)
+    assert np.abs(frame["tuned.force"]).max() == pytest.approx(again["max_force"], rel=1e-12)
     assert (tmp_path / "comparison.png").stat().st_size > 10000
 
     limits = {"settling_time": 1.0, "max_force": 1500.0}

@@ -77,7 +77,7 @@ def test_scenario_tune_beats_grid(tmp_path, aggregate):
     saved = json.loads((out / "result.json").read_text())
     assert set(saved["scenarios"]) == set(CASES) and saved["aggregate"] == aggregate
     frame = result.to_frame()
-    assert {"driver_only_tuned_body_displacement", "laden_fast_baseline_suspension_travel"} <= set(frame)
+    assert {"driver_only.tuned.body_displacement", "laden_fast.baseline.suspension_travel"} <= set(frame)
     fig = result.plot()["comparison"]
     assert len(fig.axes) == 2 * 4
 
