@@ -354,3 +354,52 @@ def test_shipped_vehicle_corners_load_and_sit_at_their_static_equilibrium(name):
         c = static["spring_compression"]
         curve = config.model.groups[""].elements["spring"].curve
         assert curve(c) - weight == pytest.approx(0.0, abs=1e-8)
+
+
+TUNE_CORNER = {
+    "model": {"kind": "quarter_car",
+              "params": {"sprung_mass": 300.0, "unsprung_mass": 40.0, "tire_stiffness": 200000.0},
+              "spring": {"kind": "table", "compression": SPRING[0], "force": SPRING[1]},
+              "damper": {"kind": "table", "velocity": DAMPER[0], "force": DAMPER[1]},
+              "bump_stop": {"compression": BUMP[0], "force": BUMP[1]}},
+    "road": {"kind": "bump", "height": 0.05, "length": 1.0, "speed": 8.0, "start": 0.1},
+    "simulation": {"t_end": 1.5, "dt": 0.001}}
+SCALES = {"damper.rebound_scale": [0.3, 3.0], "damper.compression_scale": [0.3, 3.0]}
+
+
+def _independent_optimum(config, limits):
+    """SLSQP on re-simulations of the plain model (finite differences), each
+    limit split into smooth sides: max(y) <= L and -min(y) <= L."""
+    from scipy.optimize import minimize
+    sim = config.simulation()
+
+    def run(z):
+        return sim.run({**config.params, "damper.rebound_scale": z[0], "damper.compression_scale": z[1]})
+
+    sides = [{"type": "ineq", "fun": lambda z, n=name, L=lim, s=s: L - (s * run(z).output(n)).max()}
+             for name, lim in limits.items() for s in (1.0, -1.0)]
+    result = minimize(lambda z: run(z).metrics()["rms_acceleration"], [1.0, 1.0], method="SLSQP",
+                      bounds=list(SCALES.values()), constraints=sides, options={"ftol": 1e-12, "eps": 1e-7})
+    assert result.success, result.message
+    return result.x, result.fun, run(result.x).metrics()
+
+
+@pytest.mark.filterwarnings("ignore:the quarter_car model is nonlinear")
+@pytest.mark.parametrize("metric,output,limit", [("max_suspension_travel", "suspension_travel", 0.048),
+                                                 ("max_bump_stop_force", "bump_stop_force", 1500.0)])
+def test_tuned_damper_table_scales_under_an_active_limit_match_an_independent_optimum(metric, output, limit):
+    """Minimum rms_acceleration over the damper table scales with a peak limit
+    that binds at the optimum; the reference: SLSQP on re-simulations."""
+    import susopt
+    config = load(TUNE_CORNER)
+    result = susopt.tune(config, spec={"objective": "rms_acceleration", "variables": SCALES,
+                                       "constraints": {metric: limit}, "starts": 2, "samples": 9})
+    z_ref, f_ref, m_ref = _independent_optimum(config, {output: limit})
+    _, _, free = _independent_optimum(config, {})
+    assert free[metric] > 1.05 * limit  # the limit is active: the free optimum violates it
+    assert m_ref[metric] == pytest.approx(limit, rel=1e-6)
+    again = config.simulation().run({**config.params, **result.variables}).metrics()  # re-simulated
+    assert again[metric] <= limit * (1 + 1e-9) and result.constraints[metric]["satisfied"]
+    assert again["rms_acceleration"] == pytest.approx(result.tuned["rms_acceleration"], rel=1e-12)
+    assert again["rms_acceleration"] == pytest.approx(f_ref, rel=1e-2)  # measured: 3e-11
+    assert [result.variables[k] for k in SCALES] == pytest.approx(z_ref, rel=1e-4)
