@@ -14,7 +14,7 @@ Reported per step: wall time of the controller call (susopt: bounds update +
 warm start + solve; do-mpc: ``make_step``) and the solver's own time
 (OSQP ``solve_time``; for IPOPT its iteration count), median / p95 / max, and the
 largest difference of the applied forces; and the same controller exported to
-C (``susopt.controllers.ccode``, built with gcc -O2) timed per step on the
+C (``susopt.controllers.ccode``, built with its README's gcc command) timed per step on the
 recorded test vectors. do-mpc is a benchmark-only
 dependency (``pip install -e '.[bench]'``).
 
@@ -181,7 +181,7 @@ def main(argv=None):
           f"max |force difference| {report['max_force_difference_N']:.3g} N")
     c = report["c_export"]
     print(f"  exported C step  : median {c['median_ms']:.4f}  p95 {c['p95_ms']:.4f}  max {c['max_ms']:.4f}"
-          f"  (gcc -O2; C vs Python force max rel. diff {c['max_relative_difference']:.2g})")
+          f"  (gcc -O3 -march=native; C vs Python force max rel. diff {c['max_relative_difference']:.2g})")
     print(f"wrote {args.out / 'bench_mpc.json'}")
 
 

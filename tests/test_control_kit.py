@@ -139,3 +139,28 @@ def test_model_params_give_the_mpc_its_own_design_model():
     assert not np.allclose(heavy.discrete.A, nominal.discrete.A)
     run = ClosedLoop(heavy, sim).run()
     assert run.trajectory.params["sprung_mass"] == nominal.plant.params["sprung_mass"] != 450.0
+
+
+def test_mpc_on_a_nonlinear_corner_predicts_on_the_linearisation_and_beats_passive():
+    """The BMW E90 front corner (progressive end stops, degressive damper, tyre
+    lift-off) over its 10 cm bump: the MPC predicts on the linearisation at the
+    static equilibrium (one warning line says so), the plant is simulated
+    nonlinear; force and force-rate limits held, peak heave below passive."""
+    path = Path(__file__).parents[1] / "configs" / "bmw_e90_front_corner.toml"
+    with pytest.warns(UserWarning) as caught:
+        config = susopt.load(path)
+        assert config.model.nonlinear
+        sim = config.simulation(compile=False)
+        mpc = MPC(dt=0.01, horizon=30, delay=1,
+                  weights={"body_displacement": 1e5, "body_acceleration": 1.0, "suspension_travel": 1e3,
+                           "force": 1e-6},
+                  constraints={"force": 2000.0, "force_rate": 1e5})
+        run = ClosedLoop(mpc, sim, config.params).run()
+        passive = ClosedLoop(Passive(), sim, config.params).run()
+    lines = [str(w.message) for w in caught if "linearisation at the static equilibrium" in str(w.message)]
+    assert len(lines) == 1 and "\n" not in lines[0] and "nonlinear" in lines[0]
+    forces = run.commands
+    assert np.abs(forces).max() <= 2000.0 * (1 + 1e-12)
+    assert np.abs(np.diff(forces, axis=1)).max() <= 1e5 * 0.01 * (1 + 1e-9)
+    heave, passive_heave = run.metrics()["peak_displacement"], passive.metrics()["peak_displacement"]
+    assert heave < 0.85 * passive_heave

@@ -109,9 +109,12 @@ int main(int argc, char** argv) {{
 }}
 """
 
-GCC = ("gcc -O2 -std=c99 -I. -Iosqp -Iosqp/inc/public -Iosqp/inc/private main.c controller_fns.c "
+GCC = ("gcc -O3 -march=native -std=c99 -I. -Iosqp -Iosqp/inc/public -Iosqp/inc/private main.c controller_fns.c "
        "osqp/workspace.c osqp/src/*.c -lm -o {name}")
-"""The build command (run in the export folder)."""
+"""The build command (run in the export folder). ``-O3 -march=native`` meets the
+0.1 ms step of the quarter car at N = 30 (-O2: 0.13 ms) and keeps IEEE
+arithmetic (no ``-ffast-math``), so the forces still equal Python's; to build
+for another processor replace ``-march=native`` by its ``-march``/``-mcpu``."""
 
 
 def columns(ctrl) -> tuple[list[str], list[str], list[str]]:
