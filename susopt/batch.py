@@ -60,40 +60,6 @@ def _vectorised(f: ca.Function, args: list[list[ca.MX]]) -> list[list[ca.MX]]:
     return out
 
 
-C_OPS = {ca.OP_ADD: "({0}+{1})", ca.OP_SUB: "({0}-{1})", ca.OP_MUL: "({0}*{1})", ca.OP_DIV: "({0}/{1})",
-         ca.OP_NEG: "(-{0})", ca.OP_SQ: "({0}*{0})", ca.OP_TWICE: "(2.*{0})", ca.OP_INV: "(1./{0})",
-         ca.OP_SQRT: "sqrt({0})", ca.OP_FABS: "fabs({0})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})",
-         ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TANH: "tanh({0})", ca.OP_POW: "pow({0},{1})",
-         ca.OP_CONSTPOW: "pow({0},{1})", ca.OP_FMIN: "fmin({0},{1})", ca.OP_FMAX: "fmax({0},{1})",
-         ca.OP_ASSIGN: "{0}"}
-"""C expression of each SX operation the fused kernel writes (what CasADi's own code generator emits)."""
-
-
-def _scalar_code(f: ca.Function, args: list[list[str]], lines: list[str]) -> list[list[str]]:
-    """Append the SX algorithm of ``f`` to ``lines`` as C statements on
-    scalars, ``args[i][k]`` the C expression of non-zero k of input i;
-    returns the expressions of the output non-zeros. KeyError for an
-    operation outside :data:`C_OPS`."""
-    work: dict[int, str] = {}
-    out = [[None] * f.nnz_out(i) for i in range(f.n_out())]
-    for k in range(f.n_instructions()):
-        op, i_in, i_out = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
-        if op == ca.OP_INPUT:
-            work[i_out[0]] = args[i_in[0]][i_in[1]]
-        elif op == ca.OP_OUTPUT:
-            out[i_out[0]][i_out[1]] = work[i_in[0]]
-        else:
-            name = f"t{len(lines)}"
-            if op == ca.OP_CONST:
-                value = float(f.instruction_constant(k))
-                expr = repr(value) if np.isfinite(value) else C_OPS[None]  # KeyError: CasADi's code
-            else:
-                expr = C_OPS[op].format(*(work[i] for i in i_in))
-            lines.append(f"    const casadi_real {name} = {expr};")
-            work[i_out[0]] = name
-    return out
-
-
 BLOCK_OPERATIONS = 800
 """Target number of element-wise operations per compiled block (compile time grows with it)."""
 
@@ -139,9 +105,9 @@ class Kernel:
     The step of ``susopt.integrate.step_function`` and the output function
     ``model.h`` are replayed on columns of ``lanes`` designs
     (:func:`_vectorised`), ``K`` steps per block; the block is compiled
-    (``susopt.compile.compiled`` with :data:`NATIVE` flags, its body rewritten
-    as one loop over the lanes by :meth:`_fuser`; CasADi's VM without a
-    compiler), rolled over the horizon with ``mapaccum`` (:func:`_roll`) and
+    (``susopt.compile.compiled`` with :data:`NATIVE` flags; CasADi's VM
+    without a compiler; a hand-fused single lane loop was measured 1.5×
+    slower than CasADi's per-operation loops, which the compiler vectorises), rolled over the horizon with ``mapaccum`` (:func:`_roll`) and
     mapped over the threads with ``map(threads, "thread")``. Call
     :meth:`set_disturbance` (the road), then the kernel with a parameter matrix.
     """
@@ -161,7 +127,7 @@ class Kernel:
         self.K = K = _block_steps(self.n_steps, ops)
         self.n_blocks, remainder = divmod(self.n_steps, K)
         tag = f"{model.kind}_{method}_{'_'.join(map(str, sel))}_{self.lanes}"
-        blocks = [compiled(self._block(k, f"sweep_block_{tag}_{k}"), NATIVE, self._fuser(k))
+        blocks = [compiled(self._block(k, f"sweep_block_{tag}_{k}"), NATIVE)
                   for k in ((K, remainder) if remainder else (K,))]
         self.remainder = remainder
 
@@ -196,42 +162,6 @@ class Kernel:
             ys += _vectorised(self._h, [xs, wk[:nw], ps])[0]
             xs = _vectorised(self._step, [xs, wk, ps, [H]])[0]
         return ca.Function(name, [X, w, P, H], [ca.horzcat(*xs), ca.horzcat(*ys)])
-
-    def _fuser(self, K: int):
-        """A ``susopt.compile.compiled`` transform: the block's body as ONE loop
-        over the lanes with the scalar operations of the step and output
-        functions inside (:func:`_fused_body`), instead of CasADi's one loop per
-        operation over work arrays. The same operations in the same order (the
-        outputs are bit-identical; the tests compare them with single runs);
-        the compiler vectorises the lane loop with every intermediate in
-        registers. Measured on the quarter car: compile 11 s -> 1 s per block,
-        the kernel about 15 % faster. None (CasADi's code) if the model uses an
-        operation :data:`C_OPS` does not list."""
-        model = self.model
-        nx, nw, npar = model.x.numel(), model.w.numel(), model.p.numel()
-        B, lines = self.lanes, []
-        xs = [f"X[b+{i * B}]" for i in range(nx)]
-        ps = [f"P[b+{i * B}]" for i in range(npar)]
-        ny = len(self.outputs)
-        try:
-            for k in range(K):
-                wk = [f"W[{j}]" for j in range(3 * nw * k, 3 * nw * (k + 1))]
-                ys = _scalar_code(self._h, [xs, wk[:nw], ps], lines)[0]
-                lines += [f"    Y[b+{(k * ny + o) * B}] = {y};" for o, y in enumerate(ys)]
-                xs = _scalar_code(self._step, [xs, wk, ps, ["h"]], lines)[0]
-        except KeyError:
-            return None
-        lines += [f"    Xn[b+{i * B}] = {x};" for i, x in enumerate(xs)]
-        body = ("static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
-                "int mem) {\n  const casadi_real *restrict X = arg[0], *restrict W = arg[1], *restrict P = arg[2];\n"
-                "  const casadi_real h = arg[3][0];\n  casadi_real *restrict Xn = res[0], *restrict Y = res[1];\n"
-                f"  int b;\n  for (b = 0; b < {B}; ++b) {{\n" + "\n".join(lines) + "\n  }\n  return 0;\n}\n")
-
-        def transform(source: str) -> str:
-            start = source.index("static int casadi_f0(")
-            return source[:start] + body + source[source.index("\n}\n", start) + 3:]
-
-        return transform
 
     def set_disturbance(self, W: np.ndarray, x0: np.ndarray, dt: float):
         """The shared inputs: W (3 n_w × N, ``Simulation.disturbance``), x0, dt (s)."""

@@ -43,14 +43,12 @@ def compiler() -> str | None:
     return None
 
 
-def compiled(f: ca.Function, flags: tuple[str, ...] = (), transform=None) -> ca.Function:
+def compiled(f: ca.Function, flags: tuple[str, ...] = ()) -> ca.Function:
     """``f`` compiled to native code (cached), or ``f`` itself without a compiler.
 
     ``flags`` are extra compiler flags (e.g. ``("-march=native",)`` for the
     vectorised sweep kernel: SIMD across designs, same IEEE operations); with
     ``-march=native`` the cache key includes this machine's CPU model and flags.
-    ``transform`` (C source -> C source) rewrites CasADi's generated code before
-    it is compiled (the sweep kernel fuses its element-wise loops).
     """
     global _notified
     cc = compiler()
@@ -65,9 +63,6 @@ def compiled(f: ca.Function, flags: tuple[str, ...] = (), transform=None) -> ca.
         gen.add(f)
         gen.generate(tmp + os.sep)
         source = Path(tmp, name).read_bytes()
-        if transform is not None:
-            source = transform(source.decode()).encode()
-            Path(tmp, name).write_bytes(source)
         cflags = (*CFLAGS, *flags)
         machine = _cpu_signature() if "-march=native" in flags else ""
         key = hashlib.sha256(source + " ".join(cflags).encode() + machine.encode()).hexdigest()[:20]
