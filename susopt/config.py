@@ -209,7 +209,8 @@ def _iso8608(table: Table, values: dict) -> roads.Iso8608:
     if values["distance"] * values["min_frequency"] < 1:
         raise table.error("distance", "must hold at least one wave of min_frequency "
                           f"(>= {1 / values['min_frequency']:g} m), got {values['distance']!r}")
-    return roads.Iso8608(road_class=values.pop("class"), tracks_mode=values.pop("tracks"), **values)
+    return roads.Iso8608(road_class=values.pop("class"), tracks_mode=values.pop("tracks"),
+                         gd0=values.pop("roughness", 0.0), **values)
 
 
 def check_step(path, model: Model, params, excitation, dt: float, method: str, key: str = "simulation.dt"):

@@ -216,6 +216,8 @@ class Iso8608(Excitation):
     fade_in: float = 5.0
     tracks_mode: str = "identical"
     track: int = 0
+    gd0: float = 0.0
+    """Gd(n0) in m^3 overriding the class's value when > 0 (``[road] roughness``)."""
 
     def __post_init__(self):
         if self.road_class not in ISO8608_CLASSES:
@@ -229,8 +231,8 @@ class Iso8608(Excitation):
 
     @property
     def roughness(self) -> float:
-        """Gd(n0) of the class, m^3."""
-        return ISO8608_CLASSES[self.road_class]
+        """Gd(n0), m^3: ``gd0`` when set, else the class's geometric mean."""
+        return self.gd0 if self.gd0 > 0 else ISO8608_CLASSES[self.road_class]
 
     def psd(self, n):
         """The target displacement PSD Gd(n), m^3, at spatial frequencies n (cycles/m)."""
@@ -339,6 +341,9 @@ ROAD_SCHEMAS = {
     "iso8608": register(
         "road.iso8608", "ISO 8608 random road: Gd(n) = Gd(n0) (n/n0)^-waviness, sum of sinusoids (seeded).",
         Key("class", "str", "C", doc="road class A..H", choices=tuple(ISO8608_CLASSES)),
+        Key("roughness", default=None, unit="m^3", doc="Gd(n0) overriding the class's geometric mean "
+            "(A 16e-6 ... H 262144e-6); sweepable as road.roughness",
+            check=every(positive, finite_range(1e-9, 1e-2, "m^3"))),
         Key("seed", "int", 0, doc="random phases seed", check=nonnegative),
         Key("tracks", "str", "identical", doc="right wheels on the same or an independent profile",
             choices=("identical", "independent")),

@@ -225,7 +225,7 @@ def parse(table: Table, config) -> SweepSpec:
 ROAD = "road."
 """Prefix of the [sweep.variables] that are [road] keys (``road.speed``, ``road.height``, ...)."""
 
-ROAD_VARIABLES = ("height", "speed", "length", "gap", "frequency", "start")
+ROAD_VARIABLES = ("height", "speed", "length", "gap", "frequency", "start", "roughness")
 """The numeric road keys a sweep can vary (those of the config's road kind)."""
 
 
@@ -245,7 +245,8 @@ def _road_key(vtable: Table, name: str, config):
 
 
 def _road_value(excitation, name: str) -> float:
-    return float(getattr(excitation, _FIELD.get(name[len(ROAD):], name[len(ROAD):])))
+    key = name[len(ROAD):]
+    return float(getattr(excitation, key) if hasattr(excitation, key) else getattr(excitation, _FIELD[key]))
 
 
 def road_unit(config, name: str) -> str:
@@ -324,7 +325,7 @@ def _scenarios(table: Table, config, metrics) -> list[Scenario]:
     return out
 
 
-_FIELD = {"class": "road_class", "tracks": "tracks_mode", "amplitude": "height"}
+_FIELD = {"class": "road_class", "tracks": "tracks_mode", "amplitude": "height", "roughness": "gd0"}
 """[road] / [forcing] key -> the excitation dataclass field, where they differ."""
 
 

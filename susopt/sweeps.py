@@ -77,6 +77,7 @@ class Sweep:
         self.columns = [model.param_names.index(self.spec.variables[i].name) for i in self.model_vars]
         names = [v.name for v in self.spec.variables]
         self._speed = names.index(ROAD + "speed") if ROAD + "speed" in names else None
+        self._roughness = names.index(ROAD + "roughness") if ROAD + "roughness" in names else None
         self.kernel = self.contexts = None
         if not self.time_metrics:
             return
@@ -154,11 +155,12 @@ class Sweep:
 
     def _stationary(self, rows) -> np.ndarray:
         """The stationary metrics (n × n_stationary) of the designs ``rows``
-        (``road.speed`` per design when it is a variable)."""
+        (``road.speed`` and ``road.roughness`` per design when they are variables)."""
         from . import stationary
         speed = None if self._speed is None else rows[:, self._speed]
+        roughness = None if self._roughness is None else rows[:, self._roughness]
         values = stationary.batch(self.config.model, self.config.excitation, self.stationary_metrics,
-                                  self.params(rows), speed=speed)
+                                  self.params(rows), speed=speed, roughness=roughness)
         return np.column_stack([values[k] for k in self.stationary_metrics]) if len(rows) else \
             np.zeros((0, len(self.stationary_metrics)))
 

@@ -626,3 +626,35 @@ def test_stationary_metric_off_an_iso_road_is_refused(write_toml):
     with pytest.raises(ConfigError) as err:
         S.section(config)
     assert err.value.key == "sweep.metrics" and "stationary_rms_acceleration" in err.value.problem
+
+
+def test_iso_roughness_is_a_road_variable(write_toml):
+    """``road.roughness`` (Gd(n0), m^3) scales the road: RMS responses grow with
+    its square root, the stationary ones equal susopt.stationary per design."""
+    import dataclasses
+
+    import susopt
+    from susopt import stationary
+    path = write_toml("""
+        [model]
+        kind = "quarter_car"
+        [road]
+        kind = "iso8608"
+        speed = 20.0
+        distance = 1000.0
+        [simulation]
+        t_end = 2.0
+        [sweep]
+        method = "grid"
+        metrics = ["rms_acceleration", "stationary_rms_acceleration"]
+        [sweep.variables]
+        "road.roughness" = { values = [64e-6, 256e-6] }
+    """)
+    frame = susopt.sweep(path).to_frame()
+    ratio = frame["rms_acceleration"].iloc[1] / frame["rms_acceleration"].iloc[0]
+    assert abs(ratio - 2.0) < 1e-9
+    config = load(path)
+    for gd, value in zip(frame["road.roughness"], frame["stationary_rms_acceleration"]):
+        road = dataclasses.replace(config.excitation, gd0=gd)
+        expected = stationary.metrics(config.model, config.params, road, ["stationary_rms_acceleration"])
+        assert abs(value / expected["stationary_rms_acceleration"] - 1) < 1e-12
