@@ -48,7 +48,7 @@ from .batch import LANE_BUDGET, MAX_LANES, Contexts, Kernel
 from .errors import ConfigError
 from .results import Result
 from .sampling import sobol_indices
-from .sweep_spec import (AGGREGATES, LIFT_OFF, ROAD, WORK_BUDGET, Scenario, SweepSpec,  # noqa: F401 (public)
+from .sweep_spec import (LIFT_OFF, ROAD, WORK_BUDGET, SweepSpec,  # noqa: F401 (public)
                          available_metrics, is_stationary, kernel_outputs, parse, road_unit, section,
                          with_road)
 

@@ -219,7 +219,6 @@ def _design_loads(kind, corners, P, seat) -> list:
 
 def _static(kind, corners, groups, p, P, q, u, w, forces, loads, point, seat):
     """SX Function p -> q_s, the static equilibrium from the design position."""
-    nb = 1 + (kind != "quarter_car") + (kind == "full_car")
     g = GRAVITY
     wheels, bodies = [], []
     for i, c in enumerate(corners):
