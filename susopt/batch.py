@@ -1,10 +1,10 @@
 """Batched, compiled rollouts of many designs at once (the sweep kernel).
 
-:class:`Kernel` replays the model's own RK4 (or Euler) step
-(``susopt.integrate.step_function``) as element-wise operations on columns of
-``lanes`` designs (SIMD across designs), ``K`` steps per compiled block,
-rolled over the horizon with ``mapaccum`` and mapped over ``threads`` CPU
-threads with CasADi ``map(..., "thread")``. :class:`Contexts` is
+:class:`Kernel` runs the model's own RK4 (or Euler) step
+(``susopt.integrate.step_function``) for many designs at once as vector C
+(``susopt.simd``: SIMD across designs), folding every sample of the outputs
+into the running metric accumulators of ``susopt.streaming`` (no trajectory
+is stored), on several threads. :class:`Contexts` is
 :meth:`susopt.simulation.Simulation.context` for a whole batch of parameter
 vectors (final values and band amplitudes of the primary displacements).
 :func:`unstable_designs` checks the integrator's stability for every design of a
@@ -14,174 +14,135 @@ batch before any is computed.
 from __future__ import annotations
 
 import copy
+import ctypes
+from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
 import numpy as np
 
-from .compile import Evaluator, compiled
+from . import simd
+from .compile import Evaluator, shared_library
 from .integrate import _STABILITY_POLYNOMIAL, stability_limit, step_function
 from .roads import Step
 from .simulation import band_reference
 
 NATIVE = ("-march=native", "-mprefer-vector-width=512")
-"""Extra compiler flags of the kernel blocks (SIMD across designs; IEEE results unchanged)."""
+"""Extra compiler flags of the kernel (SIMD across designs; IEEE results unchanged)."""
 
-LANE_BUDGET = 16e6
-"""Bytes of kernel output per thread and batch; sets the designs per lane group."""
-
-MAX_LANES = 32
-"""Most designs per lane group: SIMD width × a few, small enough for the L1 cache
-(and for CasADi's transient sparsity patterns while the horizon is built)."""
+PER_THREAD = 256
+"""Designs per thread and kernel call (a multiple of ``susopt.simd.LANES``)."""
 
 
+_POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
-# -- vectorised kernel ----------------------------------------------------------------------
-def _vectorised(f: ca.Function, args: list[list[ca.MX]]) -> list[list[ca.MX]]:
-    """Replay the SX algorithm of ``f`` on MX columns: ``args[i][k]`` is
-    non-zero k of input i (an MX column of designs, or a scalar shared by
-    all); returns the output non-zeros the same way. Every SX operation
-    becomes one element-wise MX operation, so the generated C code loops over
-    designs (SIMD) with exactly the scalar operations of ``f``."""
-    work: dict[int, ca.MX] = {}
-    out = [[None] * f.nnz_out(i) for i in range(f.n_out())]
-    for k in range(f.n_instructions()):
-        op, i_in, i_out = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
-        if op == ca.OP_INPUT:
-            work[i_out[0]] = args[i_in[0]][i_in[1]]
-        elif op == ca.OP_OUTPUT:
-            out[i_out[0]][i_out[1]] = work[i_in[0]]
-        elif op == ca.OP_CONST:
-            work[i_out[0]] = ca.MX(f.instruction_constant(k))
-        elif len(i_in) == 2:
-            work[i_out[0]] = ca.MX.binary(op, work[i_in[0]], work[i_in[1]])
-        else:
-            work[i_out[0]] = ca.MX.unary(op, work[i_in[0]])
-    return out
-
-
-BLOCK_OPERATIONS = 800
-"""Target number of element-wise operations per compiled block (compile time grows with it)."""
-
-
-def _block_steps(n_steps: int, step_operations: int) -> int:
-    """Steps per compiled block: about BLOCK_OPERATIONS / step_operations, at
-    most 5, a divisor of N when one is near (the rest of the horizon is a
-    second, shorter block)."""
-    target = int(min(5, max(1, BLOCK_OPERATIONS // max(step_operations, 1))))
-    for k in range(target, (target + 1) // 2 - 1, -1):
-        if n_steps % k == 0:
-            return k
-    return target
-
-
-def _roll(block: ca.Function, n: int, X0, W, P, H):
-    """(final state, outputs) of ``n`` chained calls of ``block``
-    (X, w, P, h) -> (X_next, Y), call k taking column k of W: the result of
-    ``block.mapaccum(n)``, built as m calls of an m-call mapaccum (m ≈ √n)
-    plus the rest. The calls and their order are the same; CasADi builds one
-    n-call mapaccum in time growing faster than n (3.2 s for n = 1250 here,
-    0.15 s nested), which was most of a sweep's start-up."""
-    nx = block.size2_in(0)
-    m = max(1, int(round(np.sqrt(n))))
-    q, r = divmod(n, m)
-    Xs, Ws = ca.MX.sym("X", block.sparsity_in(0)), ca.MX.sym("W", block.size1_in(1), m)
-    Ps, Hs = ca.MX.sym("P", block.sparsity_in(2)), ca.MX.sym("h")
-    Xa, Ya = block.mapaccum(f"{block.name()}_x{m}", m)(Xs, Ws, ca.repmat(Ps, 1, m), ca.repmat(Hs, 1, m))
-    group = ca.Function(f"{block.name()}_group", [Xs, Ws, Ps, Hs], [Xa[:, -nx:], Ya])
-    Xq, Y = group.mapaccum(f"{block.name()}_x{m}x{q}", q)(X0, W[:, :q * m], ca.repmat(P, 1, q), ca.repmat(H, 1, q))
-    xN, pieces = Xq[:, -nx:], [Y]
-    if r:
-        Xr, Yr = block.mapaccum(f"{block.name()}_x{r}", r)(xN, W[:, q * m:], ca.repmat(P, 1, r), ca.repmat(H, 1, r))
-        xN = Xr[:, -nx:]
-        pieces.append(Yr)
-    return xN, ca.horzcat(*pieces)
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One pool per thread count, shared by the kernels of a process."""
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="susopt-kernel")
+    return _POOLS[threads]
 
 
 class Kernel:
-    """Outputs ``outputs`` of ``model`` on the grid t_k = k·dt, k = 0..N,
-    for ``threads`` × ``lanes`` designs per call, without actuator forces.
+    """The metric accumulators of ``streams`` (:class:`susopt.streaming.Streams`)
+    over ``model``'s RK4 or Euler rollout on t_k = k·dt, k = 0..N, without
+    actuator forces, for :attr:`capacity` designs per call.
 
-    The step of ``susopt.integrate.step_function`` and the output function
-    ``model.h`` are replayed on columns of ``lanes`` designs
-    (:func:`_vectorised`), ``K`` steps per block; the block is compiled
-    (``susopt.compile.compiled`` with :data:`NATIVE` flags; CasADi's VM
-    without a compiler; a hand-fused single lane loop was measured 1.5×
-    slower than CasADi's per-operation loops, which the compiler vectorises), rolled over the horizon with ``mapaccum`` (:func:`_roll`) and
-    mapped over the threads with ``map(threads, "thread")``. Call
-    :meth:`set_disturbance` (the road), then the kernel with a parameter matrix.
+    One SX function folds a sample into the accumulators and takes a step,
+    (x_k, a_k, w_k, k, p, c, h) -> (x_k+1, a_k+1), with the step of
+    ``susopt.integrate.step_function`` and the outputs of ``model.h``; a second
+    folds in the last sample. Both are written as vector C
+    (:func:`susopt.simd.loop`: the state stays in registers over the horizon),
+    compiled with :data:`NATIVE` flags and called through ctypes on
+    ``threads`` threads (ctypes releases the GIL). Without a compiler, CasADi's
+    VM runs the same two functions (slower, same numbers). Call
+    :meth:`set_disturbance` (the road), then the kernel with the parameter
+    and context matrices.
     """
 
-    def __init__(self, model, n_steps: int, method: str, outputs, lanes: int, threads: int):
-        self.model, self.n_steps, self.lanes, self.threads = model, int(n_steps), int(lanes), int(threads)
-        self.outputs = tuple(outputs)
-        self.capacity = self.lanes * self.threads
+    def __init__(self, model, n_steps: int, method: str, streams, threads: int, per_thread: int = PER_THREAD):
+        self.model, self.n_steps, self.threads = model, int(n_steps), int(threads)
+        self.streams, self.keys = streams, tuple(streams.keys)
+        self.per_thread = per_thread
+        self.capacity = self.threads * per_thread
         nx, nw, npar, nu = model.x.numel(), model.w.numel(), model.p.numel(), model.u.numel()
-        sel = [model.output_index(n) for n in self.outputs]
+        sel = [model.output_index(n) for n in streams.outputs]
         step = step_function(model, method)
         x, _, w3, p, h = step.sx_in()
         zero_u = ca.SX.zeros(nu)
-        self._h = ca.Function("sweep_outputs", [x, w3[:nw], p], [model.h(x, zero_u, w3[:nw], p)[sel]])
-        self._step = ca.Function("sweep_step", [x, w3, p, h], [step(x, zero_u, w3, p, h)])
-        ops = self._step.n_instructions() + self._h.n_instructions()
-        self.K = K = _block_steps(self.n_steps, ops)
-        self.n_blocks, remainder = divmod(self.n_steps, K)
-        tag = f"{model.kind}_{method}_{'_'.join(map(str, sel))}_{self.lanes}"
-        blocks = [compiled(self._block(k, f"sweep_block_{tag}_{k}"), NATIVE)
-                  for k in ((K, remainder) if remainder else (K,))]
-        self.remainder = remainder
-
-        B = self.lanes
-        x0 = ca.MX.sym("x0", nx)
-        WB = ca.MX.sym("WB", 3 * nw * K, self.n_blocks)
-        WR = ca.MX.sym("WR", 3 * nw * max(remainder, 1))
-        wN = ca.MX.sym("wN", nw)
-        P = ca.MX.sym("P", B, npar)
-        H = ca.MX.sym("h")
-        xN, Y = _roll(blocks[0], self.n_blocks, ca.repmat(x0.T, B, 1), WB, P, H)
-        pieces = [Y]
-        if remainder:
-            xN, Yr = blocks[1](xN, WR, P, H)
-            pieces.append(Yr)
-        yN = _vectorised(self._h, [[xN[:, i] for i in range(nx)], [wN[i] for i in range(nw)],
-                                   [P[:, i] for i in range(npar)]])[0]
-        design = ca.Function(f"sweep_{tag}", [x0, WB, WR, wN, P, H], [ca.vec(ca.horzcat(*pieces, *yN))],
-                             ["x0", "WB", "WR", "wN", "P", "h"], ["Y"])
-        self.function = design.map(self.threads, "thread", self.threads)
-        self._evaluators = [Evaluator(self.function, copy=False) for _ in range(2)]
+        a, k, c = ca.SX.sym("a", streams.size), ca.SX.sym("k"), ca.SX.sym("c", streams.n_context)
+        w_last = ca.SX.sym("w", nw)
+        fold = streams.update(a, model.h(x, zero_u, w3[:nw], p)[sel], k, c)
+        self._step = ca.Function("sweep_step", [x, a, w3, k, p, c, h], [step(x, zero_u, w3, p, h), fold])
+        self._last = ca.Function("sweep_last", [x, a, w_last, k, p, c, h],
+                                 [streams.update(a, model.h(x, zero_u, w_last, p)[sel], k, c)])
+        self._native = self._compile(f"sweep_{model.kind}_{method}")
+        self.lanes = simd.LANES if self._native else 1
+        """Designs per vector operation."""
+        self._vm = None if self._native else self._casadi()
+        self._pool = _pool(self.threads) if self._native and self.threads > 1 else None
         self._shared = None
 
-    def _block(self, K: int, name: str) -> ca.Function:
-        """(X[lanes × n_x], w[3 n_w K], P[lanes × n_p], h) -> (X_next, Y[lanes × K n_y])."""
-        model, B = self.model, self.lanes
-        nx, nw, npar = model.x.numel(), model.w.numel(), model.p.numel()
-        X, w, P, H = ca.MX.sym("X", B, nx), ca.MX.sym("w", 3 * nw * K), ca.MX.sym("P", B, npar), ca.MX.sym("h")
-        xs, ps, ys = [X[:, i] for i in range(nx)], [P[:, i] for i in range(npar)], []
-        for k in range(K):
-            wk = [w[i] for i in range(3 * nw * k, 3 * nw * (k + 1))]
-            ys += _vectorised(self._h, [xs, wk[:nw], ps])[0]
-            xs = _vectorised(self._step, [xs, wk, ps, [H]])[0]
-        return ca.Function(name, [X, w, P, H], [ca.horzcat(*xs), ca.horzcat(*ys)])
+    def _compile(self, name: str):
+        """The ctypes function of the vector C kernel, or None (no compiler, or an
+        operation without a vector form)."""
+        try:
+            source = simd.loop(self._step, self._last, name)
+        except simd.Unsupported:
+            return None
+        library = shared_library(name, source, NATIVE)
+        if library is None:
+            return None
+        fn = getattr(ctypes.CDLL(str(library)), name)
+        double_p = ctypes.POINTER(ctypes.c_double)
+        fn.argtypes = [ctypes.c_long] * 4 + [ctypes.c_double] + [double_p] * 7
+        fn.restype = None
+        return fn
+
+    def _casadi(self) -> ca.Function:
+        """The VM kernel: (x0, W, wN, P, C, a0, h) -> accumulators, mapped over the designs."""
+        s = self._step
+        nx, na, nw3, N = s.nnz_in(0), s.nnz_in(1), s.nnz_in(2), self.n_steps
+        xa, wk, p, c, h = (ca.SX.sym("xa", nx + na), ca.SX.sym("wk", nw3 + 1), *s.sx_in()[4:])
+        x_next, a_next = s(xa[:nx], xa[nx:], wk[:nw3], wk[nw3], p, c, h)
+        step = ca.Function("sweep_fold", [xa, wk, p, c, h], [ca.vertcat(x_next, a_next)])
+        x0, W, wN, a0 = ca.MX.sym("x0", nx), ca.MX.sym("W", nw3 + 1, N), ca.MX.sym("wN", self._last.nnz_in(2)), \
+            ca.MX.sym("a0", na)
+        P, C, H = ca.MX.sym("p", p.numel()), ca.MX.sym("c", c.numel()), ca.MX.sym("h")
+        XA = step.mapaccum(N)(ca.vertcat(x0, a0), W, ca.repmat(P, 1, N), ca.repmat(C, 1, N), ca.repmat(H, 1, N))
+        final = XA[:, -1] if N else ca.vertcat(x0, a0)
+        out = self._last(final[:nx], final[nx:], wN, N, P, C, H)
+        design = ca.Function("sweep_design", [x0, W, wN, a0, P, C, H], [out])
+        return design.map(self.capacity)
 
     def set_disturbance(self, W: np.ndarray, x0: np.ndarray, dt: float):
         """The shared inputs: W (3 n_w × N, ``Simulation.disturbance``), x0, dt (s)."""
-        nw3, K, nb, T = W.shape[0], self.K, self.n_blocks, self.threads
-        WB = W[:, :nb * K].reshape(nw3, nb, K).transpose(2, 0, 1).reshape(nw3 * K, nb)
-        WR = W[:, nb * K:].T.reshape(-1) if self.remainder else np.zeros(nw3)
-        nw = nw3 // 3
-        self._shared = (np.tile(np.asarray(x0, float)[:, None], (1, T)), np.tile(WB, (1, T)),
-                        np.tile(WR[:, None], (1, T)), np.tile(W[2 * nw:, -1:], (1, T)), np.full(T, float(dt)))
+        nw = W.shape[0] // 3
+        self._shared = (np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(W.T, dtype=float),
+                        np.ascontiguousarray(W[2 * nw:, -1], dtype=float), float(dt))
 
-    def __call__(self, P: np.ndarray, slot: int = 0) -> np.ndarray:
-        """Outputs for the designs P (capacity × n_p): array (threads, lanes,
-        n_outputs, N + 1), a view of evaluator ``slot``'s buffer (valid until
-        the next call on that slot)."""
-        B, T, npar = self.lanes, self.threads, P.shape[1]
-        x0, WB, WR, wN, h = self._shared
-        Pm = P.reshape(T, B, npar).transpose(1, 0, 2).reshape(B, T * npar)
-        out, = self._evaluators[slot](x0, WB, WR, wN, Pm, h)
-        n_out = len(self.outputs)
-        return out.reshape((B, n_out, self.n_steps + 1, T), order="F").transpose(3, 0, 1, 2)
+    def __call__(self, P: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """Accumulators (capacity × streams.size) of the designs P
+        (capacity × n_p) with contexts C (capacity × streams.n_context)."""
+        x0, W, wN, dt = self._shared
+        a0 = self.streams.init
+        if self._native is None:
+            Wk = np.vstack([W.T, np.arange(self.n_steps)])
+            return np.asarray(self._vm(x0, Wk, wN, a0, P.T, C.T, dt)).T
+        n = self.capacity
+        Pf, Cf = np.asfortranarray(P, dtype=float), np.asfortranarray(C, dtype=float)
+        R = np.empty((n, self.streams.size), order="F")
+        ptr = [arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for arr in (x0, W, wN, Pf, Cf, a0, R)]
+
+        def run(i):
+            self._native(i * self.per_thread, self.per_thread, n, self.n_steps, dt, *ptr)
+
+        if self._pool is None:
+            for i in range(self.threads):
+                run(i)
+        else:
+            list(self._pool.map(run, range(self.threads)))
+        return R
 
 
 class Contexts:

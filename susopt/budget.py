@@ -23,13 +23,6 @@ def gib(nbytes: float) -> str:
     return f"{nbytes / 2**30:.3g} GiB"
 
 
-def check_memory(nbytes: float, file, key: str, what: str, advice: str = ""):
-    """Refuse ``what`` when its estimated ``nbytes`` exceed :data:`MEMORY`."""
-    if nbytes > MEMORY:
-        raise ConfigError(file, key, f"{what} needs about {gib(nbytes)} of memory, beyond the budget of "
-                          f"{gib(MEMORY)} (set SUSOPT_MEMORY_BUDGET to raise it)" + (f"; {advice}" if advice else ""))
-
-
 def check_steps(t_end: float, dt: float, file, key: str = "simulation.dt"):
     """Refuse a time grid of more than :data:`MAX_STEPS` steps."""
     steps = t_end / dt

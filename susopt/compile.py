@@ -46,39 +46,50 @@ def compiler() -> str | None:
 def compiled(f: ca.Function, flags: tuple[str, ...] = ()) -> ca.Function:
     """``f`` compiled to native code (cached), or ``f`` itself without a compiler.
 
-    ``flags`` are extra compiler flags (e.g. ``("-march=native",)`` for the
-    vectorised sweep kernel: SIMD across designs, same IEEE operations); with
+    ``flags`` are extra compiler flags (e.g. ``("-march=native",)``); with
     ``-march=native`` the cache key includes this machine's CPU model and flags.
     """
+    with tempfile.TemporaryDirectory() as tmp:
+        name = f"{f.name()}.c"
+        gen = ca.CodeGenerator(name, {"with_header": False})
+        gen.add(f)
+        gen.generate(tmp + os.sep)
+        library = shared_library(f.name(), Path(tmp, name).read_text(), flags)
+    return f if library is None else ca.external(f.name(), str(library))
+
+
+def shared_library(name: str, source: str, flags: tuple[str, ...] = ()) -> Path | None:
+    """The shared library of C ``source`` (cached under :func:`cache_dir`
+    by a hash of the source, flags and, with ``-march=native``, the CPU), or
+    None without a compiler (after a one-line notice) or when it fails to
+    compile (with the compiler's last line)."""
     global _notified
     cc = compiler()
     if cc is None or os.environ.get("SUSOPT_NO_COMPILE"):
         if not _notified and cc is None:
             print("susopt: no C compiler found; using CasADi's virtual machine (slower)", file=sys.stderr)
             _notified = True
-        return f
+        return None
+    cflags = (*CFLAGS, *flags)
+    machine = _cpu_signature() if "-march=native" in flags else ""
+    key = hashlib.sha256(source.encode() + " ".join(cflags).encode() + machine.encode()).hexdigest()[:20]
+    library = cache_dir() / f"{name}_{key}.so"
+    if library.exists():
+        return library
+    library.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        name = f"{f.name()}.c"
-        gen = ca.CodeGenerator(name, {"with_header": False})
-        gen.add(f)
-        gen.generate(tmp + os.sep)
-        source = Path(tmp, name).read_bytes()
-        cflags = (*CFLAGS, *flags)
-        machine = _cpu_signature() if "-march=native" in flags else ""
-        key = hashlib.sha256(source + " ".join(cflags).encode() + machine.encode()).hexdigest()[:20]
-        library = cache_dir() / f"{f.name()}_{key}.so"
-        if not library.exists():
-            library.parent.mkdir(parents=True, exist_ok=True)
-            partial = library.with_suffix(f".{os.getpid()}.tmp")
-            result = subprocess.run([cc, *cflags, Path(tmp, name), "-o", partial],
-                                    capture_output=True, text=True)
-            if result.returncode != 0:
-                print(f"susopt: compiling {f.name()} failed; using CasADi's virtual machine: "
-                      f"{result.stderr.strip().splitlines()[-1] if result.stderr.strip() else ''}",
-                      file=sys.stderr)
-                return f
-            os.replace(partial, library)
-    return ca.external(f.name(), str(library))
+        path = Path(tmp, f"{name}.c")
+        path.write_text(source)
+        partial = library.with_suffix(f".{os.getpid()}.tmp")
+        result = subprocess.run([cc, *cflags, str(path), "-o", str(partial), "-lm"], capture_output=True, text=True)
+    if result.returncode != 0:
+        lines = [l for l in result.stderr.strip().splitlines() if "error" in l] or result.stderr.strip().splitlines()
+        print(f"susopt: compiling {name} failed; using CasADi's virtual machine: {lines[-1] if lines else ''}",
+              file=sys.stderr)
+        partial.unlink(missing_ok=True)
+        return None
+    os.replace(partial, library)
+    return library
 
 
 def _cpu_signature() -> str:

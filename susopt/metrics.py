@@ -50,25 +50,34 @@ def settling_time(t, y, final=0.0, amplitude=1.0, onset=0.0, band=BAND):
     sample. Works along the last axis of ``y`` (``final`` and ``amplitude``
     broadcast against the leading axes).
     """
-    t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     final = np.asarray(final, dtype=float)[..., None]
     limit = band * np.abs(np.asarray(amplitude, dtype=float))[..., None]
     error = y - final
     outside = ~(np.abs(error) <= limit)  # NaN (a diverged run) counts as outside
     n = y.shape[-1]
-    any_out = outside.any(axis=-1)
-    k = n - 1 - np.argmax(outside[..., ::-1], axis=-1)  # last index outside
-    still_out = any_out & (k == n - 1)
-    kk = np.minimum(k, n - 2)[..., None]
+    last = np.where(outside.any(axis=-1), n - 1 - np.argmax(outside[..., ::-1], axis=-1), -1)
+    kk = np.clip(last, 0, n - 2)[..., None]
     e0 = np.take_along_axis(error, kk, -1)[..., 0]
     e1 = np.take_along_axis(error, kk + 1, -1)[..., 0]
-    edge = np.sign(e0) * limit[..., 0]
+    return settling_from(t, last, e0, e1, limit[..., 0], onset)
+
+
+def settling_from(t, last, e0, e1, limit, onset=0.0):
+    """The settling time of :func:`settling_time` from the index ``last`` of
+    the last sample outside the band (−1: none), the errors y − final there
+    (``e0``) and at the next sample (``e1``), and the band half-width
+    ``limit`` (band · abs(amplitude)); the sweep kernel streams these four."""
+    t = np.asarray(t, dtype=float)
+    last, e0, e1, limit = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (last, e0, e1, limit)))
+    n = len(t)
+    k = np.clip(last, 0, n - 2).astype(int)
+    edge = np.sign(e0) * limit
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = np.clip((e0 - edge) / (e0 - e1), 0.0, 1.0)
-    instant = t[kk[..., 0]] + frac * (t[kk[..., 0] + 1] - t[kk[..., 0]])
-    result = np.where(any_out, np.maximum(instant - onset, 0.0), 0.0)
-    result = np.where(still_out, np.nan, result)
+    instant = t[k] + frac * (t[k + 1] - t[k])
+    result = np.where(last >= 0, np.maximum(instant - onset, 0.0), 0.0)
+    result = np.where(last == n - 1, np.nan, result)
     return result[()] if result.ndim == 0 else result
 
 
@@ -190,17 +199,27 @@ def available(model, excitation_kind: str) -> list[str]:
 def _value(metric: Metric, y, t, dt, final, amplitude, onset, band):
     """The metric of the outputs ``y`` (n_outputs, ..., n_t): the worst output."""
     if metric.form == "settling":
-        ts = settling_time(t, y, final, amplitude, onset, band)
-        return np.where(np.isnan(ts).any(axis=0), np.nan, np.max(ts, axis=0))
-    if metric.form == "overshoot":
-        return np.max(overshoot(y, final), axis=0)
-    if metric.form == "weighted_rms":
-        return np.max(comfort.weighted_rms(y, dt), axis=0)
-    if metric.form == "rms":
-        return np.max(rms(y), axis=0)
-    if metric.form == "lift_off":
-        return np.max(lift_off_time(y, dt), axis=0)
-    return np.max(peak(y), axis=0)
+        per_output = settling_time(t, y, final, amplitude, onset, band)
+    elif metric.form == "overshoot":
+        per_output = overshoot(y, final)
+    elif metric.form == "weighted_rms":
+        per_output = comfort.weighted_rms(y, dt)
+    elif metric.form == "rms":
+        per_output = rms(y)
+    elif metric.form == "lift_off":
+        per_output = lift_off_time(y, dt)
+    else:
+        per_output = peak(y)
+    return worst(metric, per_output)
+
+
+def worst(metric: Metric, per_output):
+    """The reported value of ``metric`` from its values per output (first
+    axis): the largest; a settling time is NaN when any output's is."""
+    per_output = np.asarray(per_output, dtype=float)
+    if metric.form == "settling":
+        return np.where(np.isnan(per_output).any(axis=0), np.nan, np.max(per_output, axis=0))
+    return np.max(per_output, axis=0)
 
 
 def lift_off_time(tire_force, dt: float, axis=-1):

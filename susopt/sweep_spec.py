@@ -12,7 +12,6 @@ distinct road. The evaluation lives in :mod:`susopt.sweeps`.
 from __future__ import annotations
 
 import dataclasses
-import os
 import re
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
@@ -422,10 +421,7 @@ def _check_budget(config, spec: SweepSpec, table: Table):
         key = f"variables.{biggest.name}." + ("points" if "points" in table.table("variables").data.get(
             biggest.name, {}) else "values")
     table_bytes = points * (len(spec.columns) + len(spec.variables) + len(spec.scenario_columns)) * 8.0
-    kernel_bytes = 2 * (os.cpu_count() or 1) * 8 * outputs * samples * 8.0
     work = points * samples * outputs * max(1, len(spec.scenarios))
-    budget.check_memory(kernel_bytes, config.path, "simulation.t_end", f"a sweep batch of {samples:,} time "
-                        "samples", "shorten t_end or raise dt")
     if table_bytes > budget.MEMORY or work > WORK_BUDGET:
         raise table.error(key, f"the plan has {points:.4g} designs: {budget.gib(table_bytes)} of results and "
                           f"{work:.3g} output samples to compute, beyond the sweep's budgets of "

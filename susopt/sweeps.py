@@ -8,9 +8,10 @@ to record, upper limits on them and the scenarios. :func:`sweep`
    and work budgets, the integrator's stability at every design, the road
    resolution of every road);
 2. evaluates the designs in batches with one compiled kernel
-   (:class:`susopt.batch.Kernel`: the model's RK4 or Euler step as element-wise
-   operations on columns of designs, mapped over threads), and their metrics
-   in numpy with the ``susopt.metrics`` functions along the time axis;
+   (:class:`susopt.batch.Kernel`: the model's RK4 or Euler step as vector C,
+   SIMD across designs, on several threads), which folds every sample into
+   the running metric accumulators of :mod:`susopt.streaming` (no trajectory
+   is stored; the values are those of the ``susopt.metrics`` definitions);
 3. with a ``checkpoint`` folder (the CLI uses ``OUT/.sweep-parts/``) saves
    every chunk of ``chunk`` designs there as soon as it is done, beside a
    manifest holding a hash of the config: a rerun after Ctrl-C or kill skips
@@ -21,8 +22,9 @@ to record, upper limits on them and the scenarios. :func:`sweep`
    is written until :meth:`SweepResult.save`.
 
 Values equal single :meth:`Simulation.run(...).metrics() <susopt.simulation.Trajectory.metrics>`
-runs of the same designs (the same IEEE operations in the same order; the
-tests check 1e-12). pandas and matplotlib are imported only by
+runs of the same designs (the same IEEE operations of each step in the same
+order; only the sums of the RMS metrics are taken in another order: the tests
+check 1e-12). pandas and matplotlib are imported only by
 :meth:`SweepResult.to_frame` and :meth:`SweepResult.plot`.
 """
 
@@ -36,7 +38,6 @@ import sys
 import tempfile
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -44,10 +45,11 @@ import numpy as np
 
 from . import io
 from . import metrics as _metrics
-from .batch import LANE_BUDGET, MAX_LANES, Contexts, Kernel
+from .batch import Contexts, Kernel
 from .errors import ConfigError
 from .results import Result
 from .sampling import sobol_indices
+from .streaming import Streams
 from .sweep_spec import (LIFT_OFF, ROAD, WORK_BUDGET, SweepSpec,  # noqa: F401 (public)
                          available_metrics, is_stationary, kernel_outputs, parse, road_unit, section,
                          with_road)
@@ -81,17 +83,9 @@ class Sweep:
         self.kernel = self.contexts = None
         if not self.time_metrics:
             return
-        roles = [_metrics.REGISTRY[m].role for m in self.time_metrics]
-        self.role_outputs = {r: model.roles[r] for r in dict.fromkeys(["displacement", *roles])}
-        self.outputs = outputs = kernel_outputs(model, self.time_metrics)
-        index = [[outputs.index(o) for o in names] for names in self.role_outputs.values()]
-        self._picks = {r: slice(i[0], i[-1] + 1) if i == list(range(i[0], i[-1] + 1)) else i
-                       for r, i in zip(self.role_outputs, index)}  # views where the outputs are adjacent
         threads = max(1, int(threads or os.cpu_count() or 1))
-        lanes = int(LANE_BUDGET // (8 * len(outputs) * (sim.n_steps + 1)))
-        lanes = max(8, min(MAX_LANES, lanes - lanes % 8))
-        if kernel is None or (kernel.threads, kernel.outputs) != (threads, tuple(outputs)):
-            kernel = Kernel(model, sim.n_steps, sim.method, outputs, lanes, threads)
+        if kernel is None or (kernel.threads, kernel.keys) != (threads, tuple(self.time_metrics)):
+            kernel = Kernel(model, sim.n_steps, sim.method, Streams(model, self.time_metrics, sim.dt), threads)
         self.kernel = kernel  # shared by the scenarios: each sets its road in stream()
         self.disturbance = sim.disturbance(config.params)
         self.contexts = Contexts(model, config.excitation, model.initial_state, self.kernel.capacity,
@@ -125,8 +119,7 @@ class Sweep:
 
     def stream(self, chunks):
         """Evaluate ``chunks`` (iterable of (key, rows)), yielding (key, values)
-        in order. The kernel works on batch i + 1 in a background thread
-        (CasADi releases the GIL) while numpy measures batch i. With road
+        in order. With road
         variables, each chunk's designs are evaluated in groups of one road
         (the kernel shares the road between the designs of a call)."""
         if not self.time_metrics:
@@ -165,48 +158,15 @@ class Sweep:
             np.zeros((0, len(self.stationary_metrics)))
 
     def _stream_time(self, chunks):
-        """:meth:`stream` of the time-domain metrics (the compiled rollout)."""
+        """:meth:`stream` of the time-domain metrics (the compiled kernel),
+        ``capacity`` designs per kernel call (the last call padded)."""
         cap = self.capacity
         self.kernel.set_disturbance(self.disturbance, self.config.model.initial_state, self.dt)
-        pending: list = []  # [key, values array, filled count, total]
-
-        def batches():
-            buf, owners, held = [], [], 0
-            for key, rows in chunks:
-                entry = [key, np.empty((len(rows), len(self.time_metrics))), 0, len(rows)]
-                pending.append(entry)
-                start = 0
-                while start < len(rows):
-                    take = min(cap - held, len(rows) - start)
-                    buf.append(rows[start:start + take])
-                    owners.append((entry, start, take))
-                    start += take
-                    held += take
-                    if held == cap:
-                        yield np.vstack(buf), owners
-                        buf, owners, held = [], [], 0
-                if not len(rows):
-                    owners.append((entry, 0, 0))
-            if buf:
-                yield np.vstack(buf), owners
-
-        with ThreadPoolExecutor(1, thread_name_prefix="susopt-kernel") as pool:
-            jobs = iter(batches())
-            slot, current = 0, self._submit(pool, next(jobs, None), 0)
-            while current is not None:
-                future, P, n, owners = current
-                slot ^= 1
-                current = self._submit(pool, next(jobs, None), slot)
-                values = self._measure(future.result(), P, n)
-                offset = 0
-                for entry, start, take in owners:
-                    if take:
-                        entry[1][start:start + take] = values[offset:offset + take]
-                    entry[2] += take
-                    offset += take
-                while pending and pending[0][2] == pending[0][3]:
-                    key, vals, _, _ = pending.pop(0)
-                    yield key, vals
+        for key, rows in chunks:
+            values = np.empty((len(rows), len(self.time_metrics)))
+            for start in range(0, len(rows), cap):
+                values[start:start + cap] = self._measure(rows[start:start + cap])
+            yield key, values
 
     def _stream_roads(self, chunks):
         for key, rows in chunks:
@@ -217,32 +177,17 @@ class Sweep:
                 values[sel] = self.on_road(road).evaluate(rows[sel])
             yield key, values
 
-    def _submit(self, pool, job, slot):
-        if job is None:
-            return None
-        rows, owners = job
+    def _measure(self, rows: np.ndarray) -> np.ndarray:
+        """The time-domain metrics of at most ``capacity`` designs ``rows``
+        (padding lanes repeat the last design and are not reported)."""
         n = len(rows)
-        padded = np.vstack([rows, np.repeat(rows[-1:], self.capacity - n, axis=0)]) if n < self.capacity else rows
-        P = self.params(padded)
-        return (pool.submit(self.kernel, P, slot), P, n, owners)
-
-    def _measure(self, Y: np.ndarray, P: np.ndarray, n: int) -> np.ndarray:
-        """The metrics of the first ``n`` designs of a kernel result Y
-        (threads, lanes, outputs, N + 1); padding lanes are not measured."""
+        if n < self.capacity:
+            rows = np.vstack([rows, np.repeat(rows[-1:], self.capacity - n, axis=0)])
+        P = self.params(rows)
         final, amplitude = self.contexts(P)
-        B = self.kernel.lanes
-        results = []
-        for tau in range(self.kernel.threads):
-            lo = tau * B
-            if lo >= n:
-                break
-            m = min(B, n - lo)
-            Yt = Y[tau, :m].transpose(1, 0, 2)  # (outputs, designs, time), a view
-            series = {r: Yt[pick] for r, pick in self._picks.items()}
-            values = _metrics.evaluate(self.time_metrics, series, self.t, final[lo:lo + m].T,
-                                       amplitude[lo:lo + m].T, self.config.excitation.onset, self.config.band)
-            results.append(np.column_stack([values[name] for name in self.time_metrics]))
-        return np.vstack(results)
+        streams, exc = self.kernel.streams, self.config.excitation
+        R = self.kernel(P, streams.context(final, amplitude, self.config.band))
+        return streams.finish(R[:n], self.t, final[:n], amplitude[:n], exc.onset, self.config.band)
 
 
 def sensitivity(spec: SweepSpec, evaluate) -> dict[str, np.ndarray]:

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from susopt import simd
 from susopt import sweeps as S
 from susopt.config import load
 from susopt.errors import ConfigError
@@ -134,8 +135,12 @@ def test_sdof_free_response_values(write_toml, method):
     assert_same(values, reference(config, rows, spec.plan.names, spec.metrics))
 
 
-def test_horizon_not_a_multiple_of_the_block(write_toml):
-    """N = 2003 steps (prime): 400 blocks of 5 steps plus a compiled 3-step block."""
+@pytest.mark.parametrize("compiler", ["native", "vm"])
+def test_few_designs_one_thread_native_and_vm(write_toml, monkeypatch, compiler):
+    """Three designs (one padded vector), N = 2003 steps, one thread: the vector
+    C kernel and CasADi's VM (no compiler) both equal single simulations."""
+    if compiler == "vm":
+        monkeypatch.setenv("SUSOPT_NO_COMPILE", "1")
     text = """
     [model]
     kind = "sdof"
@@ -151,7 +156,7 @@ def test_horizon_not_a_multiple_of_the_block(write_toml):
     """
     config = load(write_toml(text))
     sweep = S.Sweep(config, threads=1)
-    assert sweep.kernel.n_steps == 2003 and sweep.kernel.remainder == 3
+    assert sweep.kernel.n_steps == 2003 and sweep.kernel.lanes == (1 if compiler == "vm" else simd.LANES)
     rows = S.section(config).plan.rows(0, 3)
     assert_same(sweep.evaluate(rows), reference(config, rows, ["damping"], S.section(config).metrics))
 

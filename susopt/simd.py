@@ -1,0 +1,168 @@
+"""C source that runs a CasADi SX step function on vectors of designs.
+
+:func:`loop` writes one C function that, for groups of :data:`LANES`
+designs at a time, repeats an SX function ``step(x, a, w, k, p, c, h) ->
+(x_next, a_next)`` over a horizon of N steps, then applies ``last(x, a, w, k,
+p, c, h) -> a_final`` once. Every SX instruction becomes one statement on a
+GCC/Clang vector of LANES doubles (``__attribute__((vector_size))``: the
+compiler emits AVX-512, AVX2 or NEON operations, whatever ``-march`` gives),
+so each design goes through exactly the scalar IEEE operations of the SX
+algorithm, in its order (compiled with ``-ffp-contract=off``: no fused
+multiply-adds). Instructions that depend only on the per-design inputs
+(``p``, ``c``, ``h`` and constants) are computed once per group before the
+time loop.
+
+Why not CasADi's own code generation: the per-operation loops of an MX
+function replayed on columns of designs, rolled with ``mapaccum``, ran at
+9,700 quarter-car designs/s on two cores; the state here stays in vector
+registers across the whole horizon (measured in ``benchmarks/bench_sweep.py``).
+
+Inputs of the generated function (all doubles; per-design arrays are
+column-major n_designs × size with column stride ``stride``)::
+
+    void NAME(long start, long count, long stride, long n_steps, double h,
+              const double *X0,   /* nx, shared initial state              */
+              const double *W,    /* n_steps × nw, row k: step k's inputs  */
+              const double *wN,   /* nw_last, the last sample's inputs     */
+              const double *P,    /* per design: np parameters             */
+              const double *C,    /* per design: nc context values         */
+              const double *A0,   /* na, shared initial accumulators       */
+              double *R)          /* per design: na results                */
+
+Designs ``start .. start + count`` (``count`` a multiple of LANES) are
+computed; ``k`` is the step index as a double.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+LANES = 8
+"""Designs per vector: one AVX-512 register (two AVX2 ones). Measured on the
+quarter car (2 cores, AVX-512): 8 lanes 40,000 designs/s, 16 lanes 22,000,
+32 lanes 22,000 (longer vectors spill the state out of the registers)."""
+
+X, A, W, K, P, C, H = range(7)
+"""Input positions of the step and last functions."""
+
+_BINARY = {ca.OP_ADD: "{0} + {1}", ca.OP_SUB: "{0} - {1}", ca.OP_MUL: "{0} * {1}", ca.OP_DIV: "{0} / {1}",
+           ca.OP_LT: "mask({0} < {1})", ca.OP_LE: "mask({0} <= {1})", ca.OP_EQ: "mask({0} == {1})",
+           ca.OP_NE: "mask({0} != {1})", ca.OP_AND: "mask(({0} != 0) & ({1} != 0))",
+           ca.OP_OR: "mask(({0} != 0) | ({1} != 0))", ca.OP_IF_ELSE_ZERO: "pick({0} != 0, {1}, ZERO)",
+           ca.OP_FMAX: "pick(({0} > {1}) | ({1} != {1}), {0}, {1})",
+           ca.OP_FMIN: "pick(({0} < {1}) | ({1} != {1}), {0}, {1})"}
+_UNARY = {ca.OP_NEG: "-{0}", ca.OP_TWICE: "{0} + {0}", ca.OP_SQ: "{0} * {0}", ca.OP_ASSIGN: "{0}",
+          ca.OP_FABS: "(vd)((vi){0} & ABS)", ca.OP_NOT: "mask({0} == 0)",
+          ca.OP_SIGN: "mask({0} > 0) - mask({0} < 0)"}
+_LANEWISE_UNARY = {"SQRT": "sqrt", "EXP": "exp", "LOG": "log", "SIN": "sin", "COS": "cos", "TAN": "tan",
+                   "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "SINH": "sinh", "COSH": "cosh",
+                   "TANH": "tanh", "ERF": "erf", "FLOOR": "floor", "CEIL": "ceil", "LOG1P": "log1p",
+                   "EXPM1": "expm1"}
+_LANEWISE_BINARY = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMOD": "fmod", "COPYSIGN": "copysign",
+                    "HYPOT": "hypot"}
+# C math functions applied lane by lane, keyed by CasADi operation (those this CasADi has)
+_LANEWISE_UNARY = {getattr(ca, f"OP_{k}"): v for k, v in _LANEWISE_UNARY.items() if hasattr(ca, f"OP_{k}")}
+_LANEWISE_BINARY = {getattr(ca, f"OP_{k}"): v for k, v in _LANEWISE_BINARY.items() if hasattr(ca, f"OP_{k}")}
+
+_PRELUDE = """#include <math.h>
+#include <string.h>
+typedef double vd __attribute__((vector_size({bytes})));
+typedef long long vi __attribute__((vector_size({bytes})));
+#define L {lanes}
+static inline vd bc(double v) {{ vd r; for (int j = 0; j < L; ++j) r[j] = v; return r; }}
+static inline vd load(const double *s) {{ vd r; memcpy(&r, s, sizeof r); return r; }}
+static inline void store(double *d, vd v) {{ memcpy(d, &v, sizeof v); }}
+#define ZERO ((vd){{0}})
+#define ONE bc(1.0)
+#define ABS (~(vi)bc(-0.0))
+#define mask(m) ((vd)((vi)ONE & (m)))
+#define pick(m, a, b) ((vd)(((m) & (vi)(a)) | (~(m) & (vi)(b))))
+"""
+
+
+class Unsupported(ValueError):
+    """An SX operation without a vector form here (the caller falls back to CasADi)."""
+
+
+def _statements(f: ca.Function, names: dict, varying: set[int], tag: str):
+    """(invariant statements, varying statements, output names) of ``f``.
+
+    ``names[i]`` maps non-zero j of input i to a C expression; inputs in
+    ``varying`` change every step. Outputs: ``out[i][j]`` the C expression of
+    non-zero j of output i."""
+    work: dict[int, tuple[str, bool]] = {}  # work slot -> (C expression, varies)
+    pre, body = [], []
+    out = [[None] * f.nnz_out(i) for i in range(f.n_out())]
+    for k in range(f.n_instructions()):
+        op, i_in, i_out = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_INPUT:
+            work[i_out[0]] = (names[i_in[0]](i_in[1]), i_in[0] in varying)
+            continue
+        if op == ca.OP_OUTPUT:
+            out[i_out[0]][i_out[1]] = work[i_in[0]][0]
+            continue
+        var = f"{tag}{k}"
+        if op == ca.OP_CONST:
+            value = float(f.instruction_constant(k))
+            expr, varies = f"bc({value!r})" if value == value else "bc(NAN)", False
+            if value in (float("inf"), float("-inf")):
+                expr = "bc(INFINITY)" if value > 0 else "bc(-INFINITY)"
+        else:
+            args = [work[i][0] for i in i_in]
+            varies = any(work[i][1] for i in i_in)
+            if op in _BINARY:
+                expr = _BINARY[op].format(*args)
+            elif op in _UNARY:
+                expr = _UNARY[op].format(*args)
+            elif op in _LANEWISE_UNARY or op in _LANEWISE_BINARY:
+                fn = _LANEWISE_UNARY.get(op) or _LANEWISE_BINARY[op]
+                lane = ", ".join(f"{a}[j]" for a in args)
+                (body if varies else pre).append(
+                    f"vd {var}; for (int j = 0; j < L; ++j) {var}[j] = {fn}({lane});")
+                work[i_out[0]] = (var, varies)
+                continue
+            else:
+                raise Unsupported(f"operation {op} of {f.name()} has no vector form")
+        (body if varies else pre).append(f"const vd {var} = {expr};")
+        work[i_out[0]] = (var, varies)
+    return pre, body, out
+
+
+def loop(step: ca.Function, last: ca.Function, name: str, lanes: int = LANES) -> str:
+    """C source of ``name`` (see the module docstring) for SX Functions
+    ``step`` (x, a, w, k, p, c, h) -> (x_next, a_next) and ``last`` (x, a,
+    w, k, p, c, h) -> a_final. Raises :class:`Unsupported` for an operation
+    without a vector form."""
+    nx, na = step.nnz_in(X), step.nnz_in(A)
+    nw = step.nnz_in(W)
+
+    def names(w_array):
+        return {X: lambda j: f"x{j}", A: lambda j: f"a{j}", W: lambda j: f"bc({w_array}[{j}])",
+                K: lambda j: "kk", P: lambda j: f"p{j}", C: lambda j: f"c{j}", H: lambda j: "hh"}
+
+    pre, body, (xn, an) = _statements(step, names("w"), {X, A, W, K}, "s")
+    pre_last, body_last, (af,) = _statements(last, names("wN"), {X, A, W, K}, "f")
+    lines = [_PRELUDE.format(bytes=8 * lanes, lanes=lanes),
+             f"void {name}(long start, long count, long stride, long n_steps, double h, const double *X0,",
+             "          const double *W, const double *wN, const double *P, const double *C,",
+             "          const double *A0, double *R) {",
+             "  const vd hh = bc(h);",
+             "  for (long g = start; g < start + count; g += L) {"]
+    lines += [f"    const vd p{j} = load(P + {j} * stride + g);" for j in range(step.nnz_in(P))]
+    lines += [f"    const vd c{j} = load(C + {j} * stride + g);" for j in range(step.nnz_in(C))]
+    lines += [f"    vd x{j} = bc(X0[{j}]);" for j in range(nx)]
+    lines += [f"    vd a{j} = bc(A0[{j}]);" for j in range(na)]
+    lines += ["    " + s for s in pre]
+    lines += ["    for (long k = 0; k < n_steps; ++k) {",
+              f"      const double *w = W + k * {nw};",
+              "      const vd kk = bc((double)k);"]
+    lines += ["      " + s for s in body]
+    lines += [f"      const vd xn{j} = {e};" for j, e in enumerate(xn)]
+    lines += [f"      const vd an{j} = {e};" for j, e in enumerate(an)]
+    lines += [f"      x{j} = xn{j};" for j in range(nx)]
+    lines += [f"      a{j} = an{j};" for j in range(na)]
+    lines += ["    }", "    {", "      const vd kk = bc((double)n_steps);"]
+    lines += ["      " + s for s in pre_last + body_last]
+    lines += [f"      store(R + {j} * stride + g, {e});" for j, e in enumerate(af)]
+    lines += ["    }", "  }", "}", ""]
+    return "\n".join(lines)
