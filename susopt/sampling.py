@@ -9,7 +9,7 @@ never holds more than one chunk of a grid in memory.
 - :class:`OneAtATime`: each variable through its values with the others at the
   baseline, variable after variable.
 - :class:`LatinHypercube`: ``samples`` points, uniform in [min, max]
-  (scipy.stats.qmc.LatinHypercube, seeded).
+  (scipy.stats.qmc.LatinHypercube's points, seeded, without importing scipy.stats).
 - :class:`SobolPlan`: Saltelli's scheme for first-order and total Sobol
   indices from a scrambled Sobol sequence (scipy.stats.qmc.Sobol, seeded):
   blocks A, B and AB_i (A with column i from B), ``samples`` rows each, in that
@@ -100,19 +100,36 @@ class OneAtATime(Plan):
 
 
 class LatinHypercube(Plan):
-    """``samples`` Latin-hypercube points, uniform over the ranges."""
+    """``samples`` Latin-hypercube points, uniform over the ranges: the
+    points of ``scipy.stats.qmc.LatinHypercube(d, rng=default_rng(seed))``
+    (scrambled, strength 1, no optimisation) scaled by ``qmc.scale``."""
 
     method = "lhs"
 
     def __init__(self, variables, samples: int, seed: int = 0):
         super().__init__(variables)
-        from scipy.stats import qmc
         self.size = int(samples)
-        unit = qmc.LatinHypercube(d=len(self.variables), seed=seed).random(self.size)
-        self._rows = _scale(unit, self.variables)
+        self._rows = _scale(latin_hypercube(self.size, len(self.variables), seed), self.variables)
 
     def rows(self, start, stop):
         return self._rows[start:stop]
+
+
+def latin_hypercube(n: int, d: int, seed: int = 0) -> np.ndarray:
+    """n × d points in [0, 1): in every column one point per stratum
+    [(i − 1)/n, i/n), uniform inside it, strata in random order.
+
+    The algorithm and random stream of ``scipy.stats.qmc.LatinHypercube``
+    (``_random_lhs``: uniforms for the offsets, then one shuffle per column),
+    so the points are scipy's bit for bit (tested); written here because
+    importing ``scipy.stats`` costs 0.8 s, a third of a whole 10,000-design
+    ``susopt sweep`` on two cores."""
+    rng = np.random.default_rng(seed)
+    offsets = rng.uniform(size=(n, d))
+    strata = np.tile(np.arange(1, n + 1), (d, 1))
+    for i in range(d):
+        rng.shuffle(strata[i, :])
+    return (strata.T - offsets) / n
 
 
 class SobolPlan(Plan):
@@ -141,10 +158,10 @@ class SobolPlan(Plan):
 
 
 def _scale(unit: np.ndarray, variables) -> np.ndarray:
-    from scipy.stats import qmc
+    """Points of the unit cube onto the ranges (``qmc.scale``'s arithmetic: low + unit · (high − low))."""
     low = np.array([v.low for v in variables])
     high = np.array([v.high for v in variables])
-    return qmc.scale(unit, low, high) if len(variables) else unit
+    return unit * (high - low) + low if len(variables) else unit
 
 
 def sobol_indices(values: np.ndarray, d: int, resamples: int = 999, confidence: float = 0.95,

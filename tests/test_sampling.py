@@ -34,6 +34,16 @@ def test_latin_hypercube_one_point_per_stratum_and_seeded():
     assert not np.array_equal(rows, LatinHypercube(v, 50, seed=5).rows(0, 50))
 
 
+@pytest.mark.parametrize("n, d, seed", [(1, 1, 0), (7, 3, 5), (1000, 2, 1), (64, 6, 123)])
+def test_latin_hypercube_is_scipys_bit_for_bit(n, d, seed):
+    """The hand-written sampler (no scipy.stats import) gives scipy's points."""
+    from scipy.stats import qmc
+    variables = [Variable(f"v{i}", -1.0 - i, 2.0 + 3 * i) for i in range(d)]
+    ref = qmc.scale(qmc.LatinHypercube(d=d, seed=seed).random(n), [v.low for v in variables],
+                    [v.high for v in variables])
+    assert np.array_equal(LatinHypercube(variables, n, seed).rows(0, n), ref)
+
+
 def test_sobol_plan_blocks():
     v = [Variable(n, 0.0, 1.0) for n in "abc"]
     plan = SobolPlan(v, 16, seed=0)
