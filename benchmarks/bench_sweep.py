@@ -84,11 +84,12 @@ def main():
         kernel = kernel_sweep.kernel
         kernel.set_disturbance(kernel_sweep.disturbance, config.model.initial_state, kernel_sweep.dt)
         P = kernel_sweep.params(sweeps.section(config).plan.rows(0, kernel.capacity))
-        kernel(P)
-        reps = max(1, 2000 // kernel.capacity)
+        C = kernel.streams.context(*kernel_sweep.contexts(P), config.band)
+        kernel(P, C)
+        reps = max(1, 10_000 // kernel.capacity)
         t0 = time.perf_counter()
         for _ in range(reps):
-            kernel(P)
+            kernel(P, C)
         kernel_rate = reps * kernel.capacity / (time.perf_counter() - t0)
         del kernel_sweep
 
@@ -114,9 +115,9 @@ def main():
     ok = np.isfinite(ref) & np.isfinite(ours)
     diff = np.abs(ours - ref)[ok[:, 0]]
     print(f"quarter car, 5 s at 1 ms ({len(t) - 1} RK4 steps), {args.designs:,} designs, "
-          f"{args.workers} worker thread(s), lanes {kernel.lanes}, {kernel.K} steps per compiled block")
+          f"{args.workers} worker thread(s), {kernel.lanes} designs per vector")
     print(f"susopt build + compile (once):       {build:8.2f} s")
-    print(f"susopt kernel alone (no metrics):    {kernel_rate:10,.0f} designs/s")
+    print(f"susopt kernel alone (streamed metrics): {kernel_rate:7,.0f} designs/s")
     print(f"susopt.sweep (kernel + metrics):        {result.rate:10,.0f} designs/s "
           f"({result.computed:,} designs in {result.elapsed:.2f} s)")
     print(f"whole `susopt sweep` command:        {args.designs / total:10,.0f} designs/s "

@@ -191,7 +191,6 @@ class FrequencyResult(Result):
             "units": {"speed": "m/s", "frequency_hz": "Hz", "phase_deg": "degree",
                       "magnitude": "output unit per m of road (per N of forcing or actuator force)",
                       "modes": {"frequency_hz": "Hz", "damping_ratio": "–"}}})
-        folder.figure("frequency_response.png", self.plot()["frequency_response"])
 
 
 def frequency(config, frequencies=None) -> FrequencyResult:

@@ -10,7 +10,9 @@ Every public command (:func:`susopt.simulate`, :func:`susopt.validate`,
   saving them;
 - ``result.to_frame()`` returns the main table as a pandas DataFrame.
 
-Subclasses implement ``_write(folder)``, ``plot()`` and ``to_frame()``.
+Subclasses implement ``_write(folder)`` (the tables and JSON), ``plot()``
+and ``to_frame()``; ``_write_figures(folder)`` saves ``plot()`` as PNGs
+unless a subclass writes its figures its own way.
 """
 
 from __future__ import annotations
@@ -29,15 +31,23 @@ class Result(ABC):
     """Work folders of an existing output folder that ``save`` carries over."""
 
     def save(self, out) -> Path:
-        """Write the command's files into the folder ``out`` (created if needed)."""
+        """Write the command's files into the folder ``out`` (created if
+        needed); ``self.files`` lists the names written."""
         from .io import OutputFolder
         with OutputFolder(out, self.command, self.keep) as folder:
             self._write(folder)
+            self._write_figures(folder)
+            self.files = list(folder.files)
         return Path(out)
 
     @abstractmethod
     def _write(self, folder) -> None:
-        """Write the files through ``folder`` (an :class:`susopt.io.OutputFolder`)."""
+        """Write the tables and JSON through ``folder`` (an :class:`susopt.io.OutputFolder`)."""
+
+    def _write_figures(self, folder) -> None:
+        """Write the figures through ``folder``: ``plot()``, each as NAME.png."""
+        for name, fig in self.plot().items():
+            folder.figure(name if name.endswith(".png") else f"{name}.png", fig)
 
     def plot(self) -> dict:
         """The command's figures, name -> matplotlib Figure (not saved)."""

@@ -205,8 +205,6 @@ class SimulateResult(Result):
     def _write(self, folder):
         folder.csv("trajectory.csv", self.to_frame())
         folder.json("metrics.json", self.report)
-        for name, figure in self.plot().items():
-            folder.figure(f"{name}.png", figure)
 
 
 def simulate(config) -> SimulateResult:

@@ -322,8 +322,7 @@ class SweepResult(Result):
     command = "sweep"
 
     def _write(self, folder):
-        """sweep.csv, sensitivity.csv (sobol.csv), sweep.json and the plots."""
-        from . import sweep_plots
+        """sweep.csv, sensitivity.csv (sobol.csv) and sweep.json."""
         flags = {c for c in ("wheel_lift_off", "feasible") if c in self.columns}
         _write_csv(folder.path("sweep.csv"), self.columns, self.table.T, flags)
         _write_csv(folder.path("sensitivity.csv"), list(self.sensitivity_columns),
@@ -331,9 +330,12 @@ class SweepResult(Result):
         if self.sobol_columns is not None:
             _write_csv(folder.path("sobol.csv"), list(self.sobol_columns), list(self.sobol_columns.values()))
         folder.json("sweep.json", self.summary())
-        for name, fig in sweep_plots.figures(self).items():
+
+    def _write_figures(self, folder):
+        """heatmap.png, curves.png or scatter.png, tornado.png (sobol.png)."""
+        from . import sweep_plots
+        for name, fig in self.plot().items():
             sweep_plots.save(fig, folder.path(f"{name}.png"))
-        self.files = list(folder.files)
 
 
 def _write_csv(path: Path, header: list[str], columns, flags=frozenset()):

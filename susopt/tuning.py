@@ -460,11 +460,9 @@ class TuneResult(Result):
     command = "tune"
 
     def _write(self, folder) -> None:
-        """result.json, trajectory.csv, comparison.png (and pareto.csv, pareto.png)."""
+        """result.json, trajectory.csv (and pareto.csv); the figures: comparison.png (pareto.png)."""
         folder.json("result.json", self.as_dict())
         folder.csv("trajectory.csv", self.to_frame())
-        for name, fig in self.plot().items():
-            folder.figure(f"{name}.png", fig)
         if self.pareto:
             folder.csv("pareto.csv", self.pareto_frame())
 

@@ -348,7 +348,6 @@ class ValidateResult(Result):
         folder.json("validation.json", {**{k: v for k, v in self.summary.items() if k != "table"},
                                         "units": {"t_end": "s", "dt": "s", "errors": "m", "reference_error": "m",
                                                   "fit_dt": "s", "observed_order": "–"}})
-        folder.figure("validation.png", plot(self.summary))
 
 
 def validate(config, levels: int = LEVELS, progress=None) -> ValidateResult:

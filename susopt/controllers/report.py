@@ -178,5 +178,4 @@ class ControlResult(Result):
     def _write(self, folder) -> None:
         folder.csv("metrics.csv", self.metrics)
         folder.csv("trajectories.csv", self.to_frame())
-        folder.figure("comparison.png", self.plot()["comparison"])
         folder.json("control.json", self.summary())

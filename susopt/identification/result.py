@@ -104,13 +104,11 @@ class IdentifyResult(Result):
     command = "identify"
 
     def _write(self, folder) -> None:
-        """identified.json, fit.csv, validation.csv (with a validation record), fit.png, params.toml."""
+        """identified.json, fit.csv, validation.csv (with a validation record), params.toml; the figure: fit.png."""
         folder.json("identified.json", self.as_dict())
         folder.csv("fit.csv", self.record_frame("fit"))
         if self.config.validation is not None:
             folder.csv("validation.csv", self.record_frame("validation"))
-        for name, fig in self.plot().items():
-            folder.figure(name, fig)
         folder.text("params.toml", toml_text(self))
 
     def plot(self) -> dict:
