@@ -3,7 +3,8 @@
 Both sweeps: the quarter car over a 5 cm bump (2 m at 10 m/s), 5 s at 1 ms, metrics
 peak_displacement, settling_time, rms_acceleration and max_suspension_travel, a
 Latin hypercube of two variables, evaluated by ``susopt.sweeps.Sweep`` (the
-compiled SIMD kernel; build and compile are timed separately and excluded).
+compiled vector-C kernel with streamed metrics; build and compile are timed
+separately and excluded; the best of three evaluations of every design).
 
 - linear: ``spring_stiffness`` and ``damping``;
 - nonlinear: a progressive spring table (4 points), a digressive asymmetric damper
@@ -80,6 +81,9 @@ damper.compression_scale = {{ min = 0.3, max = 3.0 }}
 """
 
 
+REPEATS = 3
+
+
 def rate(text: str, tmp: Path, n: int, workers: int) -> tuple[float, float]:
     """(designs per second, build seconds) of one sweep config."""
     path = tmp / "bench.toml"
@@ -95,16 +99,18 @@ def rate(text: str, tmp: Path, n: int, workers: int) -> tuple[float, float]:
         hi = np.array([v.high for v in sweep.spec.variables])
         rows = lo + (hi - lo) * rng.random((n, len(lo)))
         sweep.evaluate(rows[: sweep.capacity])  # warm-up
-        t0 = time.perf_counter()
-        values = sweep.evaluate(rows)
-        elapsed = time.perf_counter() - t0
+        elapsed = np.inf
+        for _ in range(REPEATS):  # the best of a few runs: the least disturbed by other load
+            t0 = time.perf_counter()
+            values = sweep.evaluate(rows)
+            elapsed = min(elapsed, time.perf_counter() - t0)
     assert np.isfinite(values[:, 0]).all()
     return n / elapsed, build
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--designs", type=int, default=4096)
+    ap.add_argument("--designs", type=int, default=16384)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:

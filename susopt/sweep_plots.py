@@ -52,21 +52,28 @@ def _limits(result, metric: str):
     return lines
 
 
-def _figure(n: int, cols: int = 3, width: float = 4.6, height: float = 3.8):
+def _figure(n: int, cols: int = 3, width: float = 4.6, height: float = 3.8, left: float = 0.95):
     """A figure of n panels in rows of ``cols``, with fixed margins (in inches:
-    room for the labels and the title; ``tight_layout`` measured every tick
-    label and took a third of a sweep's plotting time)."""
+    ``left`` for the y labels, room for the title; ``tight_layout`` measured
+    every tick label and took a third of a sweep's plotting time)."""
     from matplotlib.figure import Figure
     cols = min(n, cols)
     rows = -(-n // cols)
-    W, H = width * cols, height * rows
+    W, H = (width + left - 0.95) * cols, height * rows
     fig = Figure(figsize=(W, H))
-    fig.subplots_adjust(left=0.95 / W, right=1 - 0.25 / W, bottom=0.65 / H, top=1 - 0.8 / H,
-                        wspace=1.2 * cols / W, hspace=1.0 * rows / H)
+    fig.subplots_adjust(left=left / W, right=1 - 0.25 / W, bottom=0.65 / H, top=1 - 0.8 / H,
+                        wspace=(left + 0.25) * cols / (W - (left + 0.25) * cols), hspace=1.0 * rows / H)
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     return fig, list(axes.flat[:n])
+
+
+def _suptitle(fig, text: str, fontsize: int = 10):
+    """A figure title wrapped to the figure's width (about 12 characters per inch at 10 pt)."""
+    import textwrap
+    width = max(20, int(fig.get_figwidth() * 12 * 10 / fontsize))
+    fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=fontsize)
 
 
 def _title(result) -> str:
@@ -142,7 +149,7 @@ def heatmap(result):
         ax.set_ylabel(_var_label(result, yv.name))
         blank = " (white: NaN, not settled)" if not finite.all() else ""
         ax.set_title(metric.replace("_", " ") + blank, fontsize=10)
-    fig.suptitle(_title(result), fontsize=10)
+    _suptitle(fig, _title(result))
     return fig
 
 
@@ -181,7 +188,7 @@ def curves(result):
             ax.legend(fontsize=7)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    fig.suptitle(_title(result), fontsize=10)
+    _suptitle(fig, _title(result))
     return fig
 
 
@@ -209,14 +216,15 @@ def scatter(result, max_points: int = 5000):
                 ax.set_xlabel(_var_label(result, v.name))
             if j == 0:
                 ax.set_ylabel(label, fontsize=8)
-    fig.suptitle(_title(result), fontsize=10)
+    _suptitle(fig, _title(result))
     return fig
 
 
 def tornado(result):
     """Horizontal bars of d ln(metric)/d ln(parameter), one panel per metric."""
     spec, sens = result.spec, result.sensitivity_columns
-    fig, axes = _figure(len(spec.metrics))
+    longest = max((len(p) for p in sens["parameter"]), default=8)
+    fig, axes = _figure(len(spec.metrics), left=max(0.95, 0.3 + 0.075 * longest))  # 10 pt: ~0.075 in per letter
     for ax, metric in zip(axes, spec.metrics):
         mask = sens["metric"] == metric
         names, values = sens["parameter"][mask], sens["sensitivity"][mask]
@@ -224,13 +232,18 @@ def tornado(result):
         names, values = names[order], values[order]
         colors = ["tab:red" if v > 0 else "tab:blue" for v in np.nan_to_num(values)]
         ax.barh([p.replace("_", " ") for p in names], np.nan_to_num(values), color=colors)
-        for y, v in enumerate(values):
-            ax.text(0, y, " n/a" if np.isnan(v) else f" {v:+.3g}", va="center", fontsize=8)
+        for y, v in enumerate(values):  # the value beyond the end of its bar
+            ax.text(np.nan_to_num(v), y, " n/a " if np.isnan(v) else f" {v:+.3g} ", va="center", fontsize=8,
+                    ha="right" if v < 0 else "left")
+        finite = np.nan_to_num(values)
+        lo, hi = min(0.0, finite.min(initial=0.0)), max(0.0, finite.max(initial=0.0))
+        pad = 0.3 * max(hi - lo, 1e-12)
+        ax.set_xlim(lo - (pad if lo < 0 else 0.0), hi + (pad if hi > 0 or lo == 0 else 0.0))
         ax.axvline(0, color="k", lw=0.8)
         ax.set_xlabel("d ln(metric) / d ln(parameter) (–)")
         ax.set_title(metric.replace("_", " "), fontsize=10)
-    fig.suptitle(f"{result.name}: normalised sensitivity at the baseline (red: the metric grows with the "
-                 "parameter)", fontsize=10)
+    _suptitle(fig, f"{result.name}: normalised sensitivity at the baseline (red: the metric grows with the "
+              "parameter)")
     return fig
 
 
@@ -251,7 +264,7 @@ def sobol(result):
             ax.text(0.5, 0.5, "n/a: the metric is NaN for some designs\n(e.g. not settled in the horizon)",
                     transform=ax.transAxes, ha="center", va="center", fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle(f"{result.name}: Sobol indices, {spec.samples} base samples (95 % intervals)", fontsize=10)
+    _suptitle(fig, f"{result.name}: Sobol indices, {spec.samples} base samples (95 % intervals)")
     return fig
 
 

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -25,6 +26,8 @@ from susopt import sweeps as S
 from susopt.config import load
 from susopt.errors import ConfigError
 from susopt.models import build
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 QC = """
 [model]
@@ -663,3 +666,75 @@ def test_iso_roughness_is_a_road_variable(write_toml):
         road = dataclasses.replace(config.excitation, gd0=gd)
         expected = stationary.metrics(config.model, config.params, road, ["stationary_rms_acceleration"])
         assert abs(value / expected["stationary_rms_acceleration"] - 1) < 1e-12
+
+
+NONLINEAR_CORNER = """
+[model]
+kind = "quarter_car"
+[model.spring]
+kind = "table"
+compression = [-0.08, 0.0, 0.05, 0.09]
+force = [1400.0, 2943.0, 4100.0, 5600.0]
+[model.damper]
+kind = "table"
+velocity = [-1.0, -0.1, 0.0, 0.1, 1.0]
+force = [-1500.0, -500.0, 0.0, 1400.0, 3200.0]
+[model.bump_stop]
+compression = [0.02, 0.035, 0.05, 0.07]
+force = [0.0, 400.0, 2000.0, 9000.0]
+[model.tire]
+lift_off = true
+[road]
+kind = "bump"
+height = 0.08
+length = 1.0
+speed = 10.0
+start = 0.2
+[simulation]
+t_end = 2.0
+dt = 0.001
+method = "{method}"
+"""
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_nonlinear_sweep_equals_single_simulations(write_toml, method):
+    """Tables, bump stop and tyre lift-off (the wheel leaves the road on this
+    8 cm bump): every time-domain metric of the sweep kernel equals a single
+    simulation of the same design, the static equilibrium recomputed per design."""
+    base = load(write_toml(NONLINEAR_CORNER.format(method=method)))
+    keys = S.available_metrics(base.model, base.excitation)
+    assert {"tire_lift_off_time", "max_bump_stop_force", "rms_weighted_acceleration"} <= set(keys)
+    config = load(write_toml(NONLINEAR_CORNER.format(method=method) + sweep_table(
+        "lhs", "damper.rebound_scale = { min = 0.3, max = 3.0 }\nsprung_mass = { min = 200.0, max = 400.0 }",
+        f"samples = 11\nmetrics = {json.dumps(keys)}")))
+    spec = S.section(config)
+    rows = spec.plan.rows(0, spec.plan.size)
+    values = S.Sweep(config, threads=2).evaluate(rows)
+    ref = reference(config, rows, spec.plan.names, spec.metrics)
+    assert (ref[:, spec.metrics.index("tire_lift_off_time")] > 0).any()
+    assert_same(values, ref)
+
+
+def test_full_car_sweep_equals_single_simulations(write_toml):
+    """Four corners and a seat: the worst corner of each role, the seat's Wk-weighted RMS."""
+    text = (CONFIGS / "full_car.toml").read_text().split("[road]")[0] + """
+[road]
+kind = "bump"
+height = 0.05
+length = 2.0
+speed = 10.0
+start = 0.2
+[simulation]
+t_end = 3.0
+dt = 0.001
+"""
+    base = load(write_toml(text))
+    keys = S.available_metrics(base.model, base.excitation)
+    assert "seat_rms_weighted_acceleration" in keys and "max_suspension_travel" in keys
+    config = load(write_toml(text + sweep_table(
+        "lhs", "front_damping = { min = 500.0, max = 4000.0 }\nseat_stiffness = { min = 20000.0, max = 80000.0 }",
+        f"samples = 9\nmetrics = {json.dumps(keys)}")))
+    spec = S.section(config)
+    rows = spec.plan.rows(0, spec.plan.size)
+    assert_same(S.Sweep(config, threads=2).evaluate(rows), reference(config, rows, spec.plan.names, spec.metrics))
