@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
 import numpy as np
 
 from . import simd
-from .compile import Evaluator, shared_library
+from .compile import Evaluator, compiled, shared_library
 from .integrate import _STABILITY_POLYNOMIAL, stability_limit, step_function
 from .roads import Step
 from .simulation import band_reference
@@ -54,8 +55,9 @@ class Kernel:
     folds in the last sample. Both are written as vector C
     (:func:`susopt.simd.loop`: the state stays in registers over the horizon),
     compiled with :data:`NATIVE` flags and called through ctypes on
-    ``threads`` threads (ctypes releases the GIL). Without a compiler, CasADi's
-    VM runs the same two functions (slower, same numbers). Call
+    ``threads`` threads (ctypes releases the GIL). An operation without a
+    vector form gives CasADi's scalar C code of the same two functions (with
+    a notice), no compiler CasADi's VM (slower, same numbers). Call
     :meth:`set_disturbance` (the road), then the kernel with the parameter
     and context matrices.
     """
@@ -79,7 +81,7 @@ class Kernel:
         self._native = self._compile(f"sweep_{model.kind}_{method}")
         self.lanes = simd.LANES if self._native else 1
         """Designs per vector operation."""
-        self._vm = None if self._native else self._casadi()
+        self._vm = None if self._native else compiled(self._casadi())  # CasADi's code (or VM)
         self._pool = _pool(self.threads) if self._native and self.threads > 1 else None
         self._shared = None
 
@@ -88,7 +90,8 @@ class Kernel:
         operation without a vector form)."""
         try:
             source = simd.loop(self._step, self._last, name)
-        except simd.Unsupported:
+        except simd.Unsupported as exc:
+            print(f"susopt: the sweep kernel runs as scalar code ({exc})", file=sys.stderr)
             return None
         library = shared_library(name, source, NATIVE)
         if library is None:

@@ -14,8 +14,10 @@ time loop.
 
 Why not CasADi's own code generation: the per-operation loops of an MX
 function replayed on columns of designs, rolled with ``mapaccum``, ran at
-9,700 quarter-car designs/s on two cores; the state here stays in vector
-registers across the whole horizon (measured in ``benchmarks/bench_sweep.py``).
+9,700 quarter-car designs/s on two cores (trajectories out, metrics after in
+numpy: 5,000/s); this loop, with the state in vector registers over the
+whole horizon and the metrics streamed, runs at 36,000/s on the same machine
+(``benchmarks/bench_sweep.py``).
 
 Inputs of the generated function (all doubles; per-design arrays are
 column-major n_designs × size with column stride ``stride``)::
@@ -46,20 +48,22 @@ X, A, W, K, P, C, H = range(7)
 """Input positions of the step and last functions."""
 
 _BINARY = {ca.OP_ADD: "{0} + {1}", ca.OP_SUB: "{0} - {1}", ca.OP_MUL: "{0} * {1}", ca.OP_DIV: "{0} / {1}",
+           ca.OP_LIFT: "{0}", ca.OP_PRINTME: "{0}",
            ca.OP_LT: "mask({0} < {1})", ca.OP_LE: "mask({0} <= {1})", ca.OP_EQ: "mask({0} == {1})",
            ca.OP_NE: "mask({0} != {1})", ca.OP_AND: "mask(({0} != 0) & ({1} != 0))",
            ca.OP_OR: "mask(({0} != 0) | ({1} != 0))", ca.OP_IF_ELSE_ZERO: "pick({0} != 0, {1}, ZERO)",
            ca.OP_FMAX: "pick(({0} > {1}) | ({1} != {1}), {0}, {1})",
            ca.OP_FMIN: "pick(({0} < {1}) | ({1} != {1}), {0}, {1})"}
 _UNARY = {ca.OP_NEG: "-{0}", ca.OP_TWICE: "{0} + {0}", ca.OP_SQ: "{0} * {0}", ca.OP_ASSIGN: "{0}",
+          ca.OP_INV: "ONE / {0}",
           ca.OP_FABS: "(vd)((vi){0} & ABS)", ca.OP_NOT: "mask({0} == 0)",
           ca.OP_SIGN: "mask({0} > 0) - mask({0} < 0)"}
 _LANEWISE_UNARY = {"SQRT": "sqrt", "EXP": "exp", "LOG": "log", "SIN": "sin", "COS": "cos", "TAN": "tan",
                    "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "SINH": "sinh", "COSH": "cosh",
-                   "TANH": "tanh", "ERF": "erf", "FLOOR": "floor", "CEIL": "ceil", "LOG1P": "log1p",
-                   "EXPM1": "expm1"}
+                   "TANH": "tanh", "ASINH": "asinh", "ACOSH": "acosh", "ATANH": "atanh", "ERF": "erf",
+                   "FLOOR": "floor", "CEIL": "ceil", "LOG1P": "log1p", "EXPM1": "expm1"}
 _LANEWISE_BINARY = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMOD": "fmod", "COPYSIGN": "copysign",
-                    "HYPOT": "hypot"}
+                    "HYPOT": "hypot", "REMAINDER": "remainder"}
 # C math functions applied lane by lane, keyed by CasADi operation (those this CasADi has)
 _LANEWISE_UNARY = {getattr(ca, f"OP_{k}"): v for k, v in _LANEWISE_UNARY.items() if hasattr(ca, f"OP_{k}")}
 _LANEWISE_BINARY = {getattr(ca, f"OP_{k}"): v for k, v in _LANEWISE_BINARY.items() if hasattr(ca, f"OP_{k}")}

@@ -92,7 +92,8 @@ OPS = [lambda x, p: ca.fmax(x[0], p[0]), lambda x, p: ca.fmin(x[1], p[0]), lambd
        lambda x, p: ca.tanh(x[0]), lambda x, p: ca.sign(x[1]) * x[0] ** 2, lambda x, p: x[0] ** p[1],
        lambda x, p: ca.logic_and(x[0] > 0, x[1] < p[0]) + ca.logic_not(x[0] == p[1]),
        lambda x, p: ca.atan2(x[0], p[0]) + ca.exp(-x[1] ** 2) + ca.floor(3 * x[0]),
-       lambda x, p: 1.0 / (p[0] + 2.0) * x[1] + 2 * x[0]]
+       lambda x, p: 1.0 / (p[0] + 2.0) * x[1] + 2 * x[0],
+       lambda x, p: 1 / (x[1] + 3) + ca.asinh(x[0]) + ca.remainder(x[0], 0.3)]
 
 
 @pytest.mark.skipif(compiler() is None, reason="no C compiler")

@@ -138,12 +138,17 @@ def test_sdof_free_response_values(write_toml, method):
     assert_same(values, reference(config, rows, spec.plan.names, spec.metrics))
 
 
-@pytest.mark.parametrize("compiler", ["native", "vm"])
-def test_few_designs_one_thread_native_and_vm(write_toml, monkeypatch, compiler):
+@pytest.mark.parametrize("compiler", ["native", "scalar", "vm"])
+def test_few_designs_one_thread_native_scalar_and_vm(write_toml, monkeypatch, capfd, compiler):
     """Three designs (one padded vector), N = 2003 steps, one thread: the vector
-    C kernel and CasADi's VM (no compiler) both equal single simulations."""
+    C kernel, CasADi's scalar C (an operation without a vector form) and
+    CasADi's VM (no compiler) all equal single simulations."""
     if compiler == "vm":
         monkeypatch.setenv("SUSOPT_NO_COMPILE", "1")
+    if compiler == "scalar":
+        def unsupported(*args):
+            raise simd.Unsupported("operation 99 of sweep_step has no vector form")
+        monkeypatch.setattr(simd, "loop", unsupported)
     text = """
     [model]
     kind = "sdof"
@@ -159,7 +164,8 @@ def test_few_designs_one_thread_native_and_vm(write_toml, monkeypatch, compiler)
     """
     config = load(write_toml(text))
     sweep = S.Sweep(config, threads=1)
-    assert sweep.kernel.n_steps == 2003 and sweep.kernel.lanes == (1 if compiler == "vm" else simd.LANES)
+    assert sweep.kernel.n_steps == 2003 and sweep.kernel.lanes == (simd.LANES if compiler == "native" else 1)
+    assert ("scalar code (operation 99" in capfd.readouterr().err) == (compiler == "scalar")
     rows = S.section(config).plan.rows(0, 3)
     assert_same(sweep.evaluate(rows), reference(config, rows, ["damping"], S.section(config).metrics))
 
