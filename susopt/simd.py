@@ -47,26 +47,30 @@ quarter car (2 cores, AVX-512): 8 lanes 40,000 designs/s, 16 lanes 22,000,
 X, A, W, K, P, C, H = range(7)
 """Input positions of the step and last functions."""
 
-_BINARY = {ca.OP_ADD: "{0} + {1}", ca.OP_SUB: "{0} - {1}", ca.OP_MUL: "{0} * {1}", ca.OP_DIV: "{0} / {1}",
-           ca.OP_LIFT: "{0}", ca.OP_PRINTME: "{0}",
-           ca.OP_LT: "mask({0} < {1})", ca.OP_LE: "mask({0} <= {1})", ca.OP_EQ: "mask({0} == {1})",
-           ca.OP_NE: "mask({0} != {1})", ca.OP_AND: "mask(({0} != 0) & ({1} != 0))",
-           ca.OP_OR: "mask(({0} != 0) | ({1} != 0))", ca.OP_IF_ELSE_ZERO: "pick({0} != 0, {1}, ZERO)",
-           ca.OP_FMAX: "pick(({0} > {1}) | ({1} != {1}), {0}, {1})",
-           ca.OP_FMIN: "pick(({0} < {1}) | ({1} != {1}), {0}, {1})"}
-_UNARY = {ca.OP_NEG: "-{0}", ca.OP_TWICE: "{0} + {0}", ca.OP_SQ: "{0} * {0}", ca.OP_ASSIGN: "{0}",
-          ca.OP_INV: "ONE / {0}",
-          ca.OP_FABS: "(vd)((vi){0} & ABS)", ca.OP_NOT: "mask({0} == 0)",
-          ca.OP_SIGN: "mask({0} > 0) - mask({0} < 0)"}
+_BINARY = {"ADD": "{0} + {1}", "SUB": "{0} - {1}", "MUL": "{0} * {1}", "DIV": "{0} / {1}",
+           "LIFT": "{0}", "PRINTME": "{0}", "LT": "mask({0} < {1})", "LE": "mask({0} <= {1})",
+           "EQ": "mask({0} == {1})", "NE": "mask({0} != {1})", "AND": "mask(({0} != 0) & ({1} != 0))",
+           "OR": "mask(({0} != 0) | ({1} != 0))", "IF_ELSE_ZERO": "pick({0} != 0, {1}, ZERO)",
+           "FMAX": "pick(({0} > {1}) | ({1} != {1}), {0}, {1})",
+           "FMIN": "pick(({0} < {1}) | ({1} != {1}), {0}, {1})"}
+_UNARY = {"NEG": "-{0}", "TWICE": "{0} + {0}", "SQ": "{0} * {0}", "ASSIGN": "{0}", "INV": "ONE / {0}",
+          "FABS": "(vd)((vi){0} & ABS)", "NOT": "mask({0} == 0)", "SIGN": "mask({0} > 0) - mask({0} < 0)"}
 _LANEWISE_UNARY = {"SQRT": "sqrt", "EXP": "exp", "LOG": "log", "SIN": "sin", "COS": "cos", "TAN": "tan",
                    "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "SINH": "sinh", "COSH": "cosh",
                    "TANH": "tanh", "ASINH": "asinh", "ACOSH": "acosh", "ATANH": "atanh", "ERF": "erf",
                    "FLOOR": "floor", "CEIL": "ceil", "LOG1P": "log1p", "EXPM1": "expm1"}
 _LANEWISE_BINARY = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMOD": "fmod", "COPYSIGN": "copysign",
                     "HYPOT": "hypot", "REMAINDER": "remainder"}
-# C math functions applied lane by lane, keyed by CasADi operation (those this CasADi has)
-_LANEWISE_UNARY = {getattr(ca, f"OP_{k}"): v for k, v in _LANEWISE_UNARY.items() if hasattr(ca, f"OP_{k}")}
-_LANEWISE_BINARY = {getattr(ca, f"OP_{k}"): v for k, v in _LANEWISE_BINARY.items() if hasattr(ca, f"OP_{k}")}
+
+
+def _by_operation(table: dict) -> dict:
+    """Keyed by CasADi's operation codes (those this CasADi version has)."""
+    return {getattr(ca, f"OP_{k}"): v for k, v in table.items() if hasattr(ca, f"OP_{k}")}
+
+
+# vector expressions; C math functions applied lane by lane
+_BINARY, _UNARY = _by_operation(_BINARY), _by_operation(_UNARY)
+_LANEWISE_UNARY, _LANEWISE_BINARY = _by_operation(_LANEWISE_UNARY), _by_operation(_LANEWISE_BINARY)
 
 _PRELUDE = """#include <math.h>
 #include <string.h>

@@ -30,9 +30,6 @@ import numpy as np
 from . import comfort
 from . import metrics as _metrics
 
-_SIZES = {"peak": 1, "overshoot": 1, "settling": 3, "lift_off": 1, "rms": 0}
-
-
 class Streams:
     """The accumulators of the time-domain metrics ``keys`` of ``model``.
 
@@ -52,9 +49,9 @@ class Streams:
         self.forms: dict[str, list[str]] = {}  # output -> its forms, each once
         for m in metrics:
             for name in model.roles[m.role]:
-                self.forms.setdefault(name, [])
-                if m.form not in self.forms[name]:
-                    self.forms[name].append(m.form)
+                forms = self.forms.setdefault(name, [])
+                if m.form not in forms:
+                    forms.append(m.form)
         self._sos = comfort.wk_sos(self.dt)
         self.slots: dict[tuple[str, str], int] = {}  # (output, form) -> first slot; form "squares" too
         init: list[float] = []
@@ -67,13 +64,11 @@ class Streams:
         self.init = np.array(init)
 
     def _initial(self, form: str) -> list[float]:
-        if form == "settling":
-            return [-1.0, 0.0, 0.0]  # last index outside (none), e0, e1
-        if form == "overshoot":
-            return [-np.inf]
-        if form == "weighted_rms":
-            return [0.0] * (2 * len(self._sos) + 1)  # filter states, then the sum of squares
-        return [0.0] * _SIZES[form]
+        """Initial values of a form's slots (rms: none, it reads the sum of squares)."""
+        return {"peak": [0.0], "overshoot": [-np.inf], "lift_off": [0.0], "rms": [],
+                "settling": [-1.0, 0.0, 0.0],  # last index outside (none), e0, e1
+                "weighted_rms": [0.0] * (2 * len(self._sos) + 1),  # filter states, sum of squares
+                }[form]
 
     @property
     def size(self) -> int:
