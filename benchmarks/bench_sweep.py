@@ -7,9 +7,10 @@ peak_displacement, settling_time and rms_acceleration.
 - susopt, the whole command: ``python -m susopt.cli sweep CONFIG --workers N``
   in a fresh process (startup, config checks, kernel build from the warm
   compile cache, metrics, checkpoint parts, sensitivities, CSV, JSON and
-  plots); the headline ratio is its designs per wall-clock second against
-  SciPy. Also ``susopt.sweep`` in this process (evaluation only) and
-  the kernel alone (no metrics).
+  plots), the median of ``--cli-runs`` runs; the headline ratio is its
+  designs per wall-clock second against SciPy. Also ``susopt.sweep`` in this
+  process (evaluation only) and the kernel alone (metrics streamed, no
+  contexts or Python per batch).
 - SciPy: what a user writes without susopt: per design, ``solve_ivp`` RK45 with
   ``max_step = dt`` (to resolve the 0.2 s bump; as in bench_simulate.py),
   ``t_eval`` on the same 1 ms grid, the plain-Python right-hand side of
@@ -73,6 +74,7 @@ def main():
     ap.add_argument("--designs", type=int, default=10_000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scipy-runs", type=int, default=200)
+    ap.add_argument("--cli-runs", type=int, default=5, help="runs of the whole command (the median is reported)")
     args = ap.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -98,9 +100,12 @@ def main():
         cli = [sys.executable, "-m", "susopt.cli", "sweep", str(config.path), "--out", str(tmp / "cli"),
                "--workers", str(args.workers)]
         subprocess.run(cli, check=True, capture_output=True)  # warm the compile cache and the OS file cache
-        t0 = time.perf_counter()
-        subprocess.run(cli, check=True, capture_output=True)
-        total = time.perf_counter() - t0
+        walls = []
+        for _ in range(args.cli_runs):
+            t0 = time.perf_counter()
+            subprocess.run(cli, check=True, capture_output=True)
+            walls.append(time.perf_counter() - t0)
+        total = float(np.median(walls))
 
         spec = sweeps.section(config)
         rows = spec.plan.rows(0, args.scipy_runs)
@@ -121,7 +126,8 @@ def main():
     print(f"susopt.sweep (kernel + metrics):        {result.rate:10,.0f} designs/s "
           f"({result.computed:,} designs in {result.elapsed:.2f} s)")
     print(f"whole `susopt sweep` command:        {args.designs / total:10,.0f} designs/s "
-          f"({total:.2f} s wall incl. startup, checks, build, CSV, sensitivities, plots)")
+          f"(median of {args.cli_runs}: {total:.2f} s wall incl. startup, checks, build, CSV, sensitivities, "
+          f"plots; range {min(walls):.2f}-{max(walls):.2f} s)")
     print(f"scipy solve_ivp RK45 loop ({args.scipy_runs} runs, extrapolated): {scipy_rate:10.2f} designs/s "
           f"({args.designs / scipy_rate / 60:.1f} min for {args.designs:,})")
     print(f"speed-up, whole command: {args.designs / total / scipy_rate:,.0f} x (target >= 1500 x); "

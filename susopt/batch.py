@@ -30,8 +30,9 @@ from .simulation import band_reference
 NATIVE = ("-march=native", "-mprefer-vector-width=512")
 """Extra compiler flags of the kernel (SIMD across designs; IEEE results unchanged)."""
 
-PER_THREAD = 256
-"""Designs per thread and kernel call (a multiple of ``susopt.simd.LANES``)."""
+PER_THREAD = 1024
+"""Most designs per thread and kernel call (a multiple of ``susopt.simd.LANES``;
+a call computes only the vectors its designs fill)."""
 
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
@@ -65,7 +66,6 @@ class Kernel:
     def __init__(self, model, n_steps: int, method: str, streams, threads: int, per_thread: int = PER_THREAD):
         self.model, self.n_steps, self.threads = model, int(n_steps), int(threads)
         self.streams, self.keys = streams, tuple(streams.keys)
-        self.per_thread = per_thread
         self.capacity = self.threads * per_thread
         nx, nw, npar, nu = model.x.numel(), model.w.numel(), model.p.numel(), model.u.numel()
         sel = [model.output_index(n) for n in streams.outputs]
@@ -124,27 +124,33 @@ class Kernel:
         self._shared = (np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(W.T, dtype=float),
                         np.ascontiguousarray(W[2 * nw:, -1], dtype=float), float(dt))
 
-    def __call__(self, P: np.ndarray, C: np.ndarray) -> np.ndarray:
+    def __call__(self, P: np.ndarray, C: np.ndarray, count: int | None = None) -> np.ndarray:
         """Accumulators (capacity × streams.size) of the designs P
-        (capacity × n_p) with contexts C (capacity × streams.n_context)."""
+        (capacity × n_p) with contexts C (capacity × streams.n_context);
+        only the first ``count`` rows (default all, rounded up to whole
+        vectors; the other rows are not computed) are valid."""
         x0, W, wN, dt = self._shared
         a0 = self.streams.init
         if self._native is None:
             Wk = np.vstack([W.T, np.arange(self.n_steps)])
             return np.asarray(self._vm(x0, Wk, wN, a0, P.T, C.T, dt)).T
-        n = self.capacity
+        n, lanes = self.capacity, simd.LANES
+        groups = -(-min(n, n if count is None else count) // lanes)
+        per_thread = -(-groups // self.threads)
+        parts = [(i * per_thread * lanes, min(per_thread, groups - i * per_thread) * lanes)
+                 for i in range(self.threads) if groups > i * per_thread]
         Pf, Cf = np.asfortranarray(P, dtype=float), np.asfortranarray(C, dtype=float)
         R = np.empty((n, self.streams.size), order="F")
         ptr = [arr.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for arr in (x0, W, wN, Pf, Cf, a0, R)]
 
-        def run(i):
-            self._native(i * self.per_thread, self.per_thread, n, self.n_steps, dt, *ptr)
+        def run(part):
+            self._native(part[0], part[1], n, self.n_steps, dt, *ptr)
 
-        if self._pool is None:
-            for i in range(self.threads):
-                run(i)
+        if self._pool is None or len(parts) == 1:
+            for part in parts:
+                run(part)
         else:
-            list(self._pool.map(run, range(self.threads)))
+            list(self._pool.map(run, parts))
         return R
 
 

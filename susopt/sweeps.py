@@ -186,7 +186,7 @@ class Sweep:
         P = self.params(rows)
         final, amplitude = self.contexts(P)
         streams, exc = self.kernel.streams, self.config.excitation
-        R = self.kernel(P, streams.context(final, amplitude, self.config.band))
+        R = self.kernel(P, streams.context(final, amplitude, self.config.band), n)
         return streams.finish(R[:n], self.t, final[:n], amplitude[:n], exc.onset, self.config.band)
 
 
