@@ -188,21 +188,26 @@ class Contexts:
         other.w_final, other.w_height = self._steady_input(excitation.final), self._steady_input(excitation.height)
         return other
 
-    def __call__(self, P: np.ndarray):
+    def __call__(self, P: np.ndarray, count: int | None = None):
+        """(final, amplitude) of the designs P (capacity × n_p): solved for
+        the first ``count`` (default all), the rest copies of the last of them."""
         nx, nw, nd, n = self.model.x.numel(), self.model.w.numel(), self.n_disp, len(P)
         A, L, C, E, y0 = self._evaluate(np.tile(self.x0[:, None], (1, self.capacity)), P.T)
-        A = A.reshape((nx, nx, n), order="F").transpose(2, 0, 1)
-        L = L.reshape((nx, nw, n), order="F").transpose(2, 0, 1)
-        C = C.reshape((nd, nx, n), order="F").transpose(2, 0, 1)
-        E = E.reshape((nd, nw, n), order="F").transpose(2, 0, 1)
-        y0 = y0.T
+        m = n if count is None else max(1, min(n, count))
+        pick = np.minimum(np.arange(n), m - 1)
+        A = A.reshape((nx, nx, n), order="F").transpose(2, 0, 1)[:m]
+        L = L.reshape((nx, nw, n), order="F").transpose(2, 0, 1)[:m]
+        C = C.reshape((nd, nx, n), order="F").transpose(2, 0, 1)[:m]
+        E = E.reshape((nd, nw, n), order="F").transpose(2, 0, 1)[:m]
+        y0 = y0.T[:m]
 
         def steady(w):
             xs = np.linalg.solve(A, -(L @ w)[..., None])[..., 0]
             return (C @ xs[..., None])[..., 0] + E @ w
 
         final = steady(self.w_final)
-        return final, band_reference(self.excitation.kind, final, y0, lambda: steady(self.w_height))
+        amplitude = band_reference(self.excitation.kind, final, y0, lambda: steady(self.w_height))
+        return final[pick], amplitude[pick]
 
 
 _STATE_MATRIX: dict = {}  # (model id, n) -> (model, mapped Function of A); the model kept alive

@@ -76,14 +76,22 @@ class Simulation:
         self.method = method
         self.n_steps = int(np.ceil(t_end / dt - 1e-9))
         self.t = self.dt * np.arange(self.n_steps + 1)
-        self.function = rollout(model, self.n_steps, method)
-        self._evaluate = Evaluator(compiled(self.function) if compile else self.function)
+        self._compile = compile
         self._disturbance_cache = (None, None)
         if self.excitation.kind == "step" and abs(self.excitation.start / self.dt
                                                   - round(self.excitation.start / self.dt)) > 1e-9:
             warnings.warn(f"the step at {self.excitation.start:g} s falls between grid points "
                           f"(dt = {self.dt:g} s): the integrator is first order across it; "
                           "start it on a multiple of dt for full accuracy", stacklevel=2)
+
+    @cached_property
+    def function(self):
+        """The rollout Function (built on first use: a sweep needs only the grid and the road)."""
+        return rollout(self.model, self.n_steps, self.method)
+
+    @cached_property
+    def _evaluate(self) -> Evaluator:
+        return Evaluator(compiled(self.function) if self._compile else self.function)
 
     def disturbance(self, params: Mapping[str, float] | None = None) -> np.ndarray:
         """W for the rollout: the disturbance at the stage times of every step,

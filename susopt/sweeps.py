@@ -184,7 +184,7 @@ class Sweep:
         if n < self.capacity:
             rows = np.vstack([rows, np.repeat(rows[-1:], self.capacity - n, axis=0)])
         P = self.params(rows)
-        final, amplitude = self.contexts(P)
+        final, amplitude = self.contexts(P, n)
         streams, exc = self.kernel.streams, self.config.excitation
         R = self.kernel(P, streams.context(final, amplitude, self.config.band), n)
         return streams.finish(R[:n], self.t, final[:n], amplitude[:n], exc.onset, self.config.band)
