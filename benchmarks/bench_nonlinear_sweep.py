@@ -4,7 +4,9 @@ Both sweeps: the quarter car over a 5 cm bump (2 m at 10 m/s), 5 s at 1 ms, metr
 peak_displacement, settling_time, rms_acceleration and max_suspension_travel, a
 Latin hypercube of two variables, evaluated by ``susopt.sweeps.Sweep`` (the
 compiled vector-C kernel with streamed metrics; build and compile are timed
-separately and excluded; the best of three evaluations of every design).
+separately and excluded). The two sweeps are evaluated alternately, seven
+times each: the ratio of each pair is taken on the same machine state, and
+the median is reported.
 
 - linear: ``spring_stiffness`` and ``damping``;
 - nonlinear: a progressive spring table (4 points), a digressive asymmetric damper
@@ -81,31 +83,31 @@ damper.compression_scale = {{ min = 0.3, max = 3.0 }}
 """
 
 
-REPEATS = 3
+REPEATS = 7
 
 
-def rate(text: str, tmp: Path, n: int, workers: int) -> tuple[float, float]:
-    """(designs per second, build seconds) of one sweep config."""
-    path = tmp / "bench.toml"
+def prepare(text: str, tmp: Path, n: int, workers: int):
+    """(evaluate function of n designs, build seconds) of one sweep config."""
+    path = tmp / f"bench_{abs(hash(text))}.toml"
     path.write_text(text.format(n=n))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        config = susopt.load(path)
+    config = susopt.load(path)
+    t0 = time.perf_counter()
+    sweep = sweeps.Sweep(config, threads=workers)
+    build = time.perf_counter() - t0
+    rng = np.random.default_rng(1)
+    lo = np.array([v.low for v in sweep.spec.variables])
+    hi = np.array([v.high for v in sweep.spec.variables])
+    rows = lo + (hi - lo) * rng.random((n, len(lo)))
+    sweep.evaluate(rows[: sweep.capacity])  # warm-up
+
+    def run() -> float:
         t0 = time.perf_counter()
-        sweep = sweeps.Sweep(config, threads=workers)
-        build = time.perf_counter() - t0
-        rng = np.random.default_rng(1)
-        lo = np.array([v.low for v in sweep.spec.variables])
-        hi = np.array([v.high for v in sweep.spec.variables])
-        rows = lo + (hi - lo) * rng.random((n, len(lo)))
-        sweep.evaluate(rows[: sweep.capacity])  # warm-up
-        elapsed = np.inf
-        for _ in range(REPEATS):  # the best of a few runs: the least disturbed by other load
-            t0 = time.perf_counter()
-            values = sweep.evaluate(rows)
-            elapsed = min(elapsed, time.perf_counter() - t0)
-    assert np.isfinite(values[:, 0]).all()
-    return n / elapsed, build
+        values = sweep.evaluate(rows)
+        elapsed = time.perf_counter() - t0
+        assert np.isfinite(values[:, 0]).all()
+        return n / elapsed
+
+    return run, build
 
 
 def main():
@@ -113,13 +115,19 @@ def main():
     ap.add_argument("--designs", type=int, default=16384)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         tmp = Path(tmp)
-        linear, build_l = rate(LINEAR, tmp, args.designs, args.workers)
-        nonlinear, build_n = rate(NONLINEAR, tmp, args.designs, args.workers)
-    print(f"linear sweep:    {linear:10.1f} designs/s (build {build_l:.1f} s)")
-    print(f"nonlinear sweep: {nonlinear:10.1f} designs/s (build {build_n:.1f} s)")
-    print(f"ratio nonlinear/linear: {nonlinear / linear:.2f} (target >= 0.50)")
+        run_linear, build_l = prepare(LINEAR, tmp, args.designs, args.workers)
+        run_nonlinear, build_n = prepare(NONLINEAR, tmp, args.designs, args.workers)
+        # alternate the two, so that both see the same machine; one ratio per pair
+        pairs = np.array([(run_linear(), run_nonlinear()) for _ in range(REPEATS)])
+    ratios = pairs[:, 1] / pairs[:, 0]
+    linear, nonlinear = np.median(pairs, axis=0)
+    print(f"linear sweep:    {linear:10.1f} designs/s median of {REPEATS} (build {build_l:.1f} s)")
+    print(f"nonlinear sweep: {nonlinear:10.1f} designs/s median of {REPEATS} (build {build_n:.1f} s)")
+    print(f"ratio nonlinear/linear: {np.median(ratios):.2f} median of {REPEATS} pairs, range "
+          f"{ratios.min():.2f}-{ratios.max():.2f} (target >= 0.50)")
 
 
 if __name__ == "__main__":

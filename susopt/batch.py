@@ -69,13 +69,13 @@ class Kernel:
         self.capacity = self.threads * per_thread
         nx, nw, npar, nu = model.x.numel(), model.w.numel(), model.p.numel(), model.u.numel()
         sel = [model.output_index(n) for n in streams.outputs]
-        step = step_function(model, method)
+        step = step_function(model, method, outputs=True)
         x, _, w3, p, h = step.sx_in()
         zero_u = ca.SX.zeros(nu)
         a, k, c = ca.SX.sym("a", streams.size), ca.SX.sym("k"), ca.SX.sym("c", streams.n_context)
         w_last = ca.SX.sym("w", nw)
-        fold = streams.update(a, model.h(x, zero_u, w3[:nw], p)[sel], k, c)
-        self._step = ca.Function("sweep_step", [x, a, w3, k, p, c, h], [step(x, zero_u, w3, p, h), fold])
+        x_next, y = step(x, zero_u, w3, p, h)
+        self._step = ca.Function("sweep_step", [x, a, w3, k, p, c, h], [x_next, streams.update(a, y[sel], k, c)])
         self._last = ca.Function("sweep_last", [x, a, w_last, k, p, c, h],
                                  [streams.update(a, model.h(x, zero_u, w_last, p)[sel], k, c)])
         self._native = self._compile(f"sweep_{model.kind}_{method}")

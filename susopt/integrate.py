@@ -24,8 +24,11 @@ _STABILITY_POLYNOMIAL = {  # R(z) coefficients, lowest power first
 }
 
 
-def step_function(model: Model, method: str = "rk4") -> ca.Function:
-    """One integration step ``(x, u, w[3 n_w], p, h) -> x_next``."""
+def step_function(model: Model, method: str = "rk4", outputs: bool = False) -> ca.Function:
+    """One integration step ``(x, u, w[3 n_w], p, h) -> x_next``; with
+    ``outputs``, ``-> (x_next, y)``, y the outputs at the start of the step
+    (``model.h`` at w(t_k)), evaluated with the first stage's right-hand side
+    (one expression graph: the forces are computed once for both)."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
     nw = model.w.numel()
@@ -34,14 +37,19 @@ def step_function(model: Model, method: str = "rk4") -> ca.Function:
     h = ca.SX.sym("h")
     w0, wm, w1 = w[:nw], w[nw:2 * nw], w[2 * nw:]
     f = model.f
+    first = ca.Function("f_h", [model.x, model.u, model.w, model.p],
+                        [model.rhs, ca.vertcat(*model.outputs.values())])  # the outputs share the rhs's nodes
+    k1, y = first(x, u, w0, p)
     if method == "euler":
-        x_next = x + h * f(x, u, w0, p)
+        x_next = x + h * k1
     else:
-        k1 = f(x, u, w0, p)
         k2 = f(x + h / 2 * k1, u, wm, p)
         k3 = f(x + h / 2 * k2, u, wm, p)
         k4 = f(x + h * k3, u, w1, p)
         x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    if outputs:
+        return ca.Function(f"{method}_step_outputs", [x, u, w, p, h], [x_next, y], ["x", "u", "w", "p", "h"],
+                           ["x_next", "y"])
     return ca.Function(f"{method}_step", [x, u, w, p, h], [x_next], ["x", "u", "w", "p", "h"], ["x_next"])
 
 
