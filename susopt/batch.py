@@ -35,6 +35,9 @@ PER_THREAD = 1024
 a call computes only the vectors its designs fill)."""
 
 
+FALLBACK_DESIGNS = 16
+"""Designs per call of the fallback kernel (CasADi's scalar C or VM)."""
+
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -103,7 +106,8 @@ class Kernel:
         return fn
 
     def _casadi(self) -> ca.Function:
-        """The VM kernel: (x0, W, wN, P, C, a0, h) -> accumulators, mapped over the designs."""
+        """The fallback kernel: (x0, W, wN, P, C, a0, h) -> accumulators,
+        mapped over :data:`FALLBACK_DESIGNS` designs."""
         s = self._step
         nx, na, nw3, N = s.nnz_in(0), s.nnz_in(1), s.nnz_in(2), self.n_steps
         xa, wk, p, c, h = (ca.SX.sym("xa", nx + na), ca.SX.sym("wk", nw3 + 1), *s.sx_in()[4:])
@@ -116,7 +120,7 @@ class Kernel:
         final = XA[:, -1] if N else ca.vertcat(x0, a0)
         out = self._last(final[:nx], final[nx:], wN, N, P, C, H)
         design = ca.Function("sweep_design", [x0, W, wN, a0, P, C, H], [out])
-        return design.map(self.capacity)
+        return design.map(FALLBACK_DESIGNS)
 
     def set_disturbance(self, W: np.ndarray, x0: np.ndarray, dt: float):
         """The shared inputs: W (3 n_w × N, ``Simulation.disturbance``), x0, dt (s)."""
@@ -131,10 +135,15 @@ class Kernel:
         vectors; the other rows are not computed) are valid."""
         x0, W, wN, dt = self._shared
         a0 = self.streams.init
+        n, lanes = self.capacity, simd.LANES
         if self._native is None:
             Wk = np.vstack([W.T, np.arange(self.n_steps)])
-            return np.asarray(self._vm(x0, Wk, wN, a0, P.T, C.T, dt)).T
-        n, lanes = self.capacity, simd.LANES
+            R = np.empty((n, self.streams.size))
+            m = FALLBACK_DESIGNS
+            for start in range(0, min(n, n if count is None else count), m):
+                block = np.arange(start, start + m) % n  # whole blocks (wrapped rows are not used)
+                R[block] = np.asarray(self._vm(x0, Wk, wN, a0, P[block].T, C[block].T, dt)).T
+            return R
         groups = -(-min(n, n if count is None else count) // lanes)
         per_thread = -(-groups // self.threads)
         parts = [(i * per_thread * lanes, min(per_thread, groups - i * per_thread) * lanes)
