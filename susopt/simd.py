@@ -54,7 +54,7 @@ _BINARY = {"ADD": "{0} + {1}", "SUB": "{0} - {1}", "MUL": "{0} * {1}", "DIV": "{
            "FMAX": "pick(({0} > {1}) | ({1} != {1}), {0}, {1})",
            "FMIN": "pick(({0} < {1}) | ({1} != {1}), {0}, {1})"}
 _UNARY = {"NEG": "-{0}", "TWICE": "{0} + {0}", "SQ": "{0} * {0}", "ASSIGN": "{0}", "INV": "ONE / {0}",
-          "FABS": "(vd)((vi){0} & ABS)", "NOT": "mask({0} == 0)", "SIGN": "mask({0} > 0) - mask({0} < 0)"}
+          "FABS": "(vd)((vi){0} & ABS)", "NOT": "mask({0} == 0)", "SIGN": "pick({0} != {0}, {0}, mask({0} > 0) - mask({0} < 0))"}
 _LANEWISE_UNARY = {"SQRT": "sqrt", "EXP": "exp", "LOG": "log", "SIN": "sin", "COS": "cos", "TAN": "tan",
                    "ASIN": "asin", "ACOS": "acos", "ATAN": "atan", "SINH": "sinh", "COSH": "cosh",
                    "TANH": "tanh", "ASINH": "asinh", "ACOSH": "acosh", "ATANH": "atanh", "ERF": "erf",

@@ -93,7 +93,8 @@ OPS = [lambda x, p: ca.fmax(x[0], p[0]), lambda x, p: ca.fmin(x[1], p[0]), lambd
        lambda x, p: ca.logic_and(x[0] > 0, x[1] < p[0]) + ca.logic_not(x[0] == p[1]),
        lambda x, p: ca.atan2(x[0], p[0]) + ca.exp(-x[1] ** 2) + ca.floor(3 * x[0]),
        lambda x, p: 1.0 / (p[0] + 2.0) * x[1] + 2 * x[0],
-       lambda x, p: 1 / (x[1] + 3) + ca.asinh(x[0]) + ca.remainder(x[0], 0.3)]
+       lambda x, p: 1 / (x[1] + 3) + ca.asinh(x[0]) + ca.remainder(x[0], 0.3),
+       lambda x, p: ca.sign(p[0]) + ca.sign(p[1] - 1)]  # p0 is NaN and p1 infinite for some designs
 
 
 @pytest.mark.skipif(compiler() is None, reason="no C compiler")
