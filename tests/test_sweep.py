@@ -744,3 +744,27 @@ dt = 0.001
     spec = S.section(config)
     rows = spec.plan.rows(0, spec.plan.size)
     assert_same(S.Sweep(config, threads=2).evaluate(rows), reference(config, rows, spec.plan.names, spec.metrics))
+
+
+def test_half_car_euler_sweep_equals_single_simulations(write_toml):
+    """Pitch and two axles, Euler steps: every time-domain metric equals a single simulation."""
+    text = (CONFIGS / "half_car.toml").read_text().split("[road]")[0] + """
+[road]
+kind = "bump"
+height = 0.05
+length = 2.0
+speed = 10.0
+start = 0.2
+[simulation]
+t_end = 3.0
+dt = 0.0005
+method = "euler"
+"""
+    base = load(write_toml(text))
+    keys = S.available_metrics(base.model, base.excitation)
+    config = load(write_toml(text + sweep_table(
+        "lhs", "rear_damping = { min = 500.0, max = 4000.0 }\npitch_inertia = { min = 1000.0, max = 3000.0 }",
+        f"samples = 9\nmetrics = {json.dumps(keys)}")))
+    spec = S.section(config)
+    rows = spec.plan.rows(0, spec.plan.size)
+    assert_same(S.Sweep(config, threads=2).evaluate(rows), reference(config, rows, spec.plan.names, spec.metrics))
