@@ -68,7 +68,7 @@ class Kernel:
 
     def __init__(self, model, n_steps: int, method: str, streams, threads: int, per_thread: int = PER_THREAD):
         self.model, self.n_steps, self.threads = model, int(n_steps), int(threads)
-        self.streams, self.keys = streams, tuple(streams.keys)
+        self.streams = streams
         self.capacity = self.threads * per_thread
         nx, nw, npar, nu = model.x.numel(), model.w.numel(), model.p.numel(), model.u.numel()
         sel = [model.output_index(n) for n in streams.outputs]
@@ -136,15 +136,16 @@ class Kernel:
         x0, W, wN, dt = self._shared
         a0 = self.streams.init
         n, lanes = self.capacity, simd.LANES
+        count = n if count is None else min(n, count)
         if self._native is None:
             Wk = np.vstack([W.T, np.arange(self.n_steps)])
             R = np.empty((n, self.streams.size))
             m = FALLBACK_DESIGNS
-            for start in range(0, min(n, n if count is None else count), m):
+            for start in range(0, count, m):
                 block = np.arange(start, start + m) % n  # whole blocks (wrapped rows are not used)
                 R[block] = np.asarray(self._vm(x0, Wk, wN, a0, P[block].T, C[block].T, dt)).T
             return R
-        groups = -(-min(n, n if count is None else count) // lanes)
+        groups = -(-count // lanes)
         per_thread = -(-groups // self.threads)
         parts = [(i * per_thread * lanes, min(per_thread, groups - i * per_thread) * lanes)
                  for i in range(self.threads) if groups > i * per_thread]

@@ -43,12 +43,25 @@ def compiler() -> str | None:
     return None
 
 
+def _usable_compiler() -> str | None:
+    """The compiler to use, or None (``SUSOPT_NO_COMPILE`` set, or none found:
+    then a one-line notice, once)."""
+    global _notified
+    cc = compiler()
+    if cc is None and not _notified:
+        print("susopt: no C compiler found; using CasADi's virtual machine (slower)", file=sys.stderr)
+        _notified = True
+    return None if os.environ.get("SUSOPT_NO_COMPILE") else cc
+
+
 def compiled(f: ca.Function, flags: tuple[str, ...] = ()) -> ca.Function:
     """``f`` compiled to native code (cached), or ``f`` itself without a compiler.
 
     ``flags`` are extra compiler flags (e.g. ``("-march=native",)``); with
     ``-march=native`` the cache key includes this machine's CPU model and flags.
     """
+    if _usable_compiler() is None:
+        return f
     with tempfile.TemporaryDirectory() as tmp:
         name = f"{f.name()}.c"
         gen = ca.CodeGenerator(name, {"with_header": False})
@@ -63,12 +76,8 @@ def shared_library(name: str, source: str, flags: tuple[str, ...] = ()) -> Path 
     by a hash of the source, flags and, with ``-march=native``, the CPU), or
     None without a compiler (after a one-line notice) or when it fails to
     compile (with the compiler's last line)."""
-    global _notified
-    cc = compiler()
-    if cc is None or os.environ.get("SUSOPT_NO_COMPILE"):
-        if not _notified and cc is None:
-            print("susopt: no C compiler found; using CasADi's virtual machine (slower)", file=sys.stderr)
-            _notified = True
+    cc = _usable_compiler()
+    if cc is None:
         return None
     cflags = (*CFLAGS, *flags)
     machine = _cpu_signature() if "-march=native" in flags else ""

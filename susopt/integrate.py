@@ -37,9 +37,11 @@ def step_function(model: Model, method: str = "rk4", outputs: bool = False) -> c
     h = ca.SX.sym("h")
     w0, wm, w1 = w[:nw], w[nw:2 * nw], w[2 * nw:]
     f = model.f
-    first = ca.Function("f_h", [model.x, model.u, model.w, model.p],
-                        [model.rhs, ca.vertcat(*model.outputs.values())])  # the outputs share the rhs's nodes
-    k1, y = first(x, u, w0, p)
+    if outputs:  # the outputs share the right-hand side's nodes
+        k1, y = ca.Function("f_h", [model.x, model.u, model.w, model.p],
+                            [model.rhs, ca.vertcat(*model.outputs.values())])(x, u, w0, p)
+    else:
+        k1 = f(x, u, w0, p)
     if method == "euler":
         x_next = x + h * k1
     else:

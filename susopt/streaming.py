@@ -30,6 +30,13 @@ import numpy as np
 from . import comfort
 from . import metrics as _metrics
 
+def recorded_outputs(model, keys) -> list[str]:
+    """The model outputs folded in for the time-domain metrics ``keys``: the
+    displacements first (always: the metric context), then each metric's role."""
+    roles = ["displacement", *(_metrics.REGISTRY[k].role for k in keys)]
+    return list(dict.fromkeys(n for r in dict.fromkeys(roles) for n in model.roles[r]))
+
+
 class Streams:
     """The accumulators of the time-domain metrics ``keys`` of ``model``.
 
@@ -43,8 +50,7 @@ class Streams:
         self.dt = float(dt)
         metrics = [_metrics.REGISTRY[k] for k in self.keys]
         self.displacements = list(model.roles["displacement"])
-        names = self.displacements + [n for m in metrics for n in model.roles[m.role]]
-        self.outputs = list(dict.fromkeys(names))
+        self.outputs = recorded_outputs(model, self.keys)
         self._roles = {m.role: tuple(model.roles[m.role]) for m in metrics}
         self.forms: dict[str, list[str]] = {}  # output -> its forms, each once
         for m in metrics:

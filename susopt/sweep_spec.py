@@ -21,6 +21,7 @@ import numpy as np
 from . import budget
 from . import metrics as _metrics
 from .batch import unstable_designs
+from .streaming import recorded_outputs
 from .errors import ConfigError
 from .sampling import METHODS, Grid, LatinHypercube, OneAtATime, Plan, SobolPlan, Variable
 from .schema import Table, hint, join_dotted, nonnegative
@@ -403,17 +404,11 @@ def _check_stationary(table: Table, config, keys):
         raise table.error("metrics", str(exc)) from None
 
 
-def kernel_outputs(model, metrics) -> list[str]:
-    """The model outputs the kernel records for ``metrics`` (displacements always: the metric context)."""
-    roles = ["displacement", *(_metrics.REGISTRY[m].role for m in metrics if not is_stationary(m))]
-    return list(dict.fromkeys(n for r in dict.fromkeys(roles) for n in model.roles[r]))
-
-
 def _check_budget(config, spec: SweepSpec, table: Table):
     """Refuse plans beyond ``susopt.budget.MEMORY`` or :data:`WORK_BUDGET`,
     naming the key that sets the size (before any design is built)."""
     points, samples = spec.size, int(round(config.t_end / config.dt)) + 1
-    outputs = len(kernel_outputs(config.model, spec.metrics))
+    outputs = len(recorded_outputs(config.model, [m for m in spec.metrics if not is_stationary(m)]))
     if spec.method in ("lhs", "sobol"):
         key = "samples"
     else:

@@ -51,7 +51,7 @@ from .results import Result
 from .sampling import sobol_indices
 from .streaming import Streams
 from .sweep_spec import (LIFT_OFF, ROAD, WORK_BUDGET, SweepSpec,  # noqa: F401 (public)
-                         available_metrics, is_stationary, kernel_outputs, parse, road_unit, section,
+                         available_metrics, is_stationary, parse, road_unit, section,
                          with_road)
 
 # -- evaluation -------------------------------------------------------------------------------
@@ -84,7 +84,7 @@ class Sweep:
         if not self.time_metrics:
             return
         threads = max(1, int(threads or os.cpu_count() or 1))
-        if kernel is None or (kernel.threads, kernel.keys) != (threads, tuple(self.time_metrics)):
+        if kernel is None or (kernel.threads, kernel.streams.keys) != (threads, self.time_metrics):
             kernel = Kernel(model, sim.n_steps, sim.method, Streams(model, self.time_metrics, sim.dt), threads)
         self.kernel = kernel  # shared by the scenarios: each sets its road in stream()
         self.disturbance = sim.disturbance(config.params)
@@ -119,9 +119,9 @@ class Sweep:
 
     def stream(self, chunks):
         """Evaluate ``chunks`` (iterable of (key, rows)), yielding (key, values)
-        in order. With road
-        variables, each chunk's designs are evaluated in groups of one road
-        (the kernel shares the road between the designs of a call)."""
+        in order. With road variables, each chunk's designs are evaluated in
+        groups of one road (the kernel shares the road between the designs of
+        a call)."""
         if not self.time_metrics:
             for key, rows in chunks:
                 yield key, self._stationary(rows)
@@ -181,9 +181,8 @@ class Sweep:
         """The time-domain metrics of at most ``capacity`` designs ``rows``
         (padding lanes repeat the last design and are not reported)."""
         n = len(rows)
-        if n < self.capacity:
-            rows = np.vstack([rows, np.repeat(rows[-1:], self.capacity - n, axis=0)])
         P = self.params(rows)
+        P = np.vstack([P, np.repeat(P[-1:], self.capacity - n, axis=0)])
         final, amplitude = self.contexts(P, n)
         streams, exc = self.kernel.streams, self.config.excitation
         R = self.kernel(P, streams.context(final, amplitude, self.config.band), n)

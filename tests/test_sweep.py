@@ -703,68 +703,59 @@ method = "{method}"
 """
 
 
+def sweep_every_metric(write_toml, text: str, variables: str, samples: int):
+    """(keys, kernel values, single-simulation reference) of an LHS sweep of
+    ``text`` over ``variables`` recording every time-domain metric it has."""
+    base = load(write_toml(text))
+    keys = S.available_metrics(base.model, base.excitation)
+    config = load(write_toml(text + sweep_table("lhs", variables, f"samples = {samples}\nmetrics = {json.dumps(keys)}")))
+    spec = S.section(config)
+    rows = spec.plan.rows(0, spec.plan.size)
+    values = S.Sweep(config, threads=2).evaluate(rows)
+    return keys, values, reference(config, rows, spec.plan.names, spec.metrics)
+
+
+BUMP_3S = """
+[road]
+kind = "bump"
+height = 0.05
+length = 2.0
+speed = 10.0
+start = 0.2
+[simulation]
+t_end = 3.0
+dt = {dt}
+method = "{method}"
+"""
+
+
 @pytest.mark.parametrize("method", ["rk4", "euler"])
 def test_nonlinear_sweep_equals_single_simulations(write_toml, method):
     """Tables, bump stop and tyre lift-off (the wheel leaves the road on this
     8 cm bump): every time-domain metric of the sweep kernel equals a single
     simulation of the same design, the static equilibrium recomputed per design."""
-    base = load(write_toml(NONLINEAR_CORNER.format(method=method)))
-    keys = S.available_metrics(base.model, base.excitation)
+    keys, values, ref = sweep_every_metric(
+        write_toml, NONLINEAR_CORNER.format(method=method),
+        "damper.rebound_scale = { min = 0.3, max = 3.0 }\nsprung_mass = { min = 200.0, max = 400.0 }", 11)
     assert {"tire_lift_off_time", "max_bump_stop_force", "rms_weighted_acceleration"} <= set(keys)
-    config = load(write_toml(NONLINEAR_CORNER.format(method=method) + sweep_table(
-        "lhs", "damper.rebound_scale = { min = 0.3, max = 3.0 }\nsprung_mass = { min = 200.0, max = 400.0 }",
-        f"samples = 11\nmetrics = {json.dumps(keys)}")))
-    spec = S.section(config)
-    rows = spec.plan.rows(0, spec.plan.size)
-    values = S.Sweep(config, threads=2).evaluate(rows)
-    ref = reference(config, rows, spec.plan.names, spec.metrics)
-    assert (ref[:, spec.metrics.index("tire_lift_off_time")] > 0).any()
+    assert (ref[:, keys.index("tire_lift_off_time")] > 0).any()
     assert_same(values, ref)
 
 
 def test_full_car_sweep_equals_single_simulations(write_toml):
     """Four corners and a seat: the worst corner of each role, the seat's Wk-weighted RMS."""
-    text = (CONFIGS / "full_car.toml").read_text().split("[road]")[0] + """
-[road]
-kind = "bump"
-height = 0.05
-length = 2.0
-speed = 10.0
-start = 0.2
-[simulation]
-t_end = 3.0
-dt = 0.001
-"""
-    base = load(write_toml(text))
-    keys = S.available_metrics(base.model, base.excitation)
+    text = (CONFIGS / "full_car.toml").read_text().split("[road]")[0] + BUMP_3S.format(dt=0.001, method="rk4")
+    keys, values, ref = sweep_every_metric(
+        write_toml, text, "front_damping = { min = 500.0, max = 4000.0 }\n"
+        "seat_stiffness = { min = 20000.0, max = 80000.0 }", 9)
     assert "seat_rms_weighted_acceleration" in keys and "max_suspension_travel" in keys
-    config = load(write_toml(text + sweep_table(
-        "lhs", "front_damping = { min = 500.0, max = 4000.0 }\nseat_stiffness = { min = 20000.0, max = 80000.0 }",
-        f"samples = 9\nmetrics = {json.dumps(keys)}")))
-    spec = S.section(config)
-    rows = spec.plan.rows(0, spec.plan.size)
-    assert_same(S.Sweep(config, threads=2).evaluate(rows), reference(config, rows, spec.plan.names, spec.metrics))
+    assert_same(values, ref)
 
 
 def test_half_car_euler_sweep_equals_single_simulations(write_toml):
     """Pitch and two axles, Euler steps: every time-domain metric equals a single simulation."""
-    text = (CONFIGS / "half_car.toml").read_text().split("[road]")[0] + """
-[road]
-kind = "bump"
-height = 0.05
-length = 2.0
-speed = 10.0
-start = 0.2
-[simulation]
-t_end = 3.0
-dt = 0.0005
-method = "euler"
-"""
-    base = load(write_toml(text))
-    keys = S.available_metrics(base.model, base.excitation)
-    config = load(write_toml(text + sweep_table(
-        "lhs", "rear_damping = { min = 500.0, max = 4000.0 }\npitch_inertia = { min = 1000.0, max = 3000.0 }",
-        f"samples = 9\nmetrics = {json.dumps(keys)}")))
-    spec = S.section(config)
-    rows = spec.plan.rows(0, spec.plan.size)
-    assert_same(S.Sweep(config, threads=2).evaluate(rows), reference(config, rows, spec.plan.names, spec.metrics))
+    text = (CONFIGS / "half_car.toml").read_text().split("[road]")[0] + BUMP_3S.format(dt=0.0005, method="euler")
+    _, values, ref = sweep_every_metric(
+        write_toml, text, "rear_damping = { min = 500.0, max = 4000.0 }\n"
+        "pitch_inertia = { min = 1000.0, max = 3000.0 }", 9)
+    assert_same(values, ref)
