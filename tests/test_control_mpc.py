@@ -87,9 +87,9 @@ def test_active_soft_limits_hold_in_closed_loop():
     mpc = MPC(dt=0.01, horizon=30, force_limit=2500.0, travel_limit=0.045, tire_load_limit=0.4)
     m = ClosedLoop(mpc, sim, config.params, compile=False).run().metrics()
     free = ClosedLoop(MPC(dt=0.01, horizon=30, force_limit=2500.0), sim, config.params, compile=False).run().metrics()
-    assert free["max_suspension_travel"] > 0.047 and free["max_tire_load_ratio"] > 0.5
+    assert free["max_suspension_travel"] > 0.047 and free["max_dynamic_tire_load_ratio"] > 0.5
     assert m["max_suspension_travel"] <= 0.045 * 1.02
-    assert m["max_tire_load_ratio"] <= 0.4 * 1.02
+    assert m["max_dynamic_tire_load_ratio"] <= 0.4 * 1.02
     assert set(mpc.statuses) <= {"solved", "solved inaccurate", "maximum iterations reached"}
     assert mpc.statuses.count("solved") > 0.8 * len(mpc.statuses)
 

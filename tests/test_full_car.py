@@ -123,7 +123,7 @@ def test_static_wheel_loads_balance_the_weight():
                "front_right": (v["front_axle_distance"], -v["front_track"] / 2, "front"),
                "rear_left": (-v["rear_axle_distance"], v["rear_track"] / 2, "rear"),
                "rear_right": (-v["rear_axle_distance"], -v["rear_track"] / 2, "rear")}
-    load = {c: out[f"tire_force_{c}"] / out[f"tire_load_ratio_{c}"] for c in corners}
+    load = {c: out[f"tire_force_{c}"] / out[f"dynamic_tire_load_ratio_{c}"] for c in corners}
     # the springs carry body and seat: forces, pitch and roll moments about the centre of gravity
     spring = {c: load[c] - v[f"{corners[c][2]}_unsprung_mass"] * GRAVITY for c in corners}
     seat_weight = v["seat_mass"] * GRAVITY

@@ -115,7 +115,7 @@ def test_static_wheel_loads_from_equilibrium():
     out = dict(zip(model.output_names, y))
     L = v["front_axle_distance"] + v["rear_axle_distance"]
     for axle, lever in (("front", v["rear_axle_distance"]), ("rear", v["front_axle_distance"])):
-        static = out[f"tire_force_{axle}"] / out[f"tire_load_ratio_{axle}"]
+        static = out[f"tire_force_{axle}"] / out[f"dynamic_tire_load_ratio_{axle}"]
         expected = (v["sprung_mass"] * lever / L + v[f"{axle}_unsprung_mass"]) * GRAVITY
         np.testing.assert_allclose(static, expected, rtol=1e-12)
 

@@ -29,7 +29,8 @@ def lagrange_quarter_car() -> Model:
         "body_displacement": zs, "wheel_displacement": zu, "body_velocity": vs, "wheel_velocity": vu,
         "body_acceleration": acc_s, "wheel_acceleration": acc_u,
         "suspension_travel": zs - zu, "tire_deflection": zu - zr,
-        "tire_force": tire_force, "tire_load_ratio": tire_force / ((ms + mu) * GRAVITY), "force": u[0],
+        "tire_force": tire_force, "tire_load_ratio": ((ms + mu) * GRAVITY + tire_force) / ((ms + mu) * GRAVITY),
+        "dynamic_tire_load_ratio": tire_force / ((ms + mu) * GRAVITY), "force": u[0],
     }
     return Model("quarter_car_lagrange", ref.states, ref.inputs, ref.disturbances, ref.params,
                  x, u, w, p, rhs, outputs, ref.roles, ref.excitation_samples)

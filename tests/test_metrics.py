@@ -277,7 +277,7 @@ def test_summary_quarter_car_keys_and_values():
     assert out["peak_displacement"] == np.max(np.abs(zs))
     assert out["max_suspension_travel"] == pytest.approx(np.max(np.abs(zs - zu)), rel=1e-15)
     road = roads.make("bump", height=0.05, start=0.5).value(traj.t)
-    assert out["max_tire_load_ratio"] == pytest.approx(np.max(np.abs(190000.0 * (road - zu))) / (360 * 9.81),
+    assert out["max_dynamic_tire_load_ratio"] == pytest.approx(np.max(np.abs(190000.0 * (road - zu))) / (360 * 9.81),
                                                        rel=1e-12)
     acc = traj.output("body_acceleration")
     assert out["rms_acceleration"] == pytest.approx(math.sqrt(np.mean(acc ** 2)), rel=1e-14)

@@ -77,7 +77,8 @@ def test_quarter_car_output_definitions():
         expected = {
             "body_displacement": zs, "wheel_displacement": zu, "body_velocity": vs, "wheel_velocity": vu,
             "suspension_travel": zs - zu, "tire_deflection": zu - zr, "tire_force": tyre,
-            "tire_load_ratio": tyre / ((ms + mu) * GRAVITY), "force": u[0],
+            "tire_load_ratio": ((ms + mu) * GRAVITY + tyre) / ((ms + mu) * GRAVITY),
+            "dynamic_tire_load_ratio": tyre / ((ms + mu) * GRAVITY), "force": u[0],
             "body_acceleration": (u[0] - susp) / ms, "wheel_acceleration": (susp - u[0] + tyre) / mu,
         }
         assert set(y) == set(expected)
@@ -94,6 +95,7 @@ def test_quarter_car_roles():
     assert model.roles["acceleration"] == ("body_acceleration",)
     assert model.roles["travel"] == ("suspension_travel",)
     assert model.roles["tire_load_ratio"] == ("tire_load_ratio",)
+    assert model.roles["dynamic_tire_load_ratio"] == ("dynamic_tire_load_ratio",)
     for names in model.roles.values():
         assert all(n in model.output_names for n in names)
 

@@ -150,7 +150,7 @@ def test_a_one_sided_peak_is_one_form_object():
     (e.g. the compression side of a travel), streamed sample by sample
     equals its numpy definition, including the floor at 0 for a response
     that never goes negative."""
-    form = forms.Peak("one_sided_peak", forms.Pointwise("−y", np.negative, lambda y: -y))
+    form = forms.Peak("one_sided_peak", forms.NEGATIVE)
     rng = np.random.default_rng(5)
     y = rng.normal(size=(6, 250)) + np.array([[0.0], [0.5], [-0.5], [5.0], [0.0], [0.0]])  # row 3 never < 0
     a, yk, k = ca.SX.sym("a", len(form.initial(0.01))), ca.SX.sym("y"), ca.SX.sym("k")

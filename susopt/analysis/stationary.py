@@ -79,7 +79,7 @@ KEYS = keys_of("stationary")
 ROLE = {"stationary_rms_acceleration": ("acceleration", False),
         "stationary_rms_weighted_acceleration": ("acceleration", True),
         "stationary_rms_suspension_travel": ("travel", False),
-        "stationary_rms_tire_load_ratio": ("tire_load_ratio", False),
+        "stationary_rms_tire_load_ratio": ("dynamic_tire_load_ratio", False),
         "seat_stationary_rms_acceleration": ("seat_acceleration", False),
         "seat_stationary_rms_weighted_acceleration": ("seat_acceleration", True)}
 """Key -> (model role of its outputs, Wk-weighted)."""

@@ -267,7 +267,7 @@ class ClosedLoopRun:
         actuator work, trapezoidal), energy_dissipated (J) and, for
         optimisation-based controllers, solve_time_median/p95/max (s)."""
         from ..metrics import registry as _metrics
-        out = self.trajectory.metrics(**({} if band is None else {"band": band}))
+        out = self.trajectory.metrics(**({} if band is None else {"band": band}), every=True)
         t = self.trajectory.t
         out["max_force"] = float(_metrics.peak(self.forces).max())
         out["energy_used"] = float(np.trapezoid(np.maximum(self.power, 0).sum(0), t))

@@ -7,7 +7,8 @@ outputs by weight keys (``[controllers.<name>.weights]``, docs/configuration.md)
 - ``body_acceleration`` → ``roles["acceleration"]`` (m/s²),
 - ``suspension_travel`` → ``roles["travel"]`` (m),
 - ``body_displacement`` → ``roles["displacement"]`` (m),
-- ``tire_load`` → ``roles["tire_load_ratio"]`` (-),
+- ``tire_load`` → ``roles["dynamic_tire_load_ratio"]`` (-: dynamic tyre
+  force / static load; the signed total ratio ``tire_load_ratio`` is 1 at rest),
 - ``force`` → the actuator inputs (N),
 - any other key (e.g. ``tire_deflection``): the output of that name, else
   every output named ``key_*`` or ``*_key`` (one per corner:
@@ -35,7 +36,7 @@ from typing import Mapping
 import numpy as np
 
 ALIASES = {"body_acceleration": "acceleration", "suspension_travel": "travel",
-           "body_displacement": "displacement", "tire_load": "tire_load_ratio"}
+           "body_displacement": "displacement", "tire_load": "dynamic_tire_load_ratio"}
 
 
 def output_names(model, key: str) -> tuple[str, ...]:

@@ -8,7 +8,9 @@ and ``force_rate`` ((u_j − u_{j−1}) / dt, N/s). Terms are given as
 ``weights`` (signal -> weight, per unit² of the signal) and ``constraints``
 (signal -> bound b, |signal| <= b, or [lower, upper]), as dicts or as
 :class:`Cost` / :class:`Bound` objects. Bounds on ``force`` and ``force_rate``
-are hard; bounds on outputs are soft with the exact L1 penalty
+are hard; bounds on outputs hold on the output's value (its value at the
+static equilibrium plus the predicted deviation: the tyre load ratio is 1 at
+rest) and are soft with the exact L1 penalty
 ``soft_penalty`` ρ (per unit of the signal and sample): for ρ above the
 largest multiplier the soft QP has the hard solution whenever that is
 feasible, and the QP is always feasible.
@@ -123,7 +125,8 @@ class MPC(Controller):
     in s, ``delay`` in samples; ``estimator`` a :class:`Kalman` (None: full
     state feedback); ``force_limit`` (N) also saturates the actuator (default:
     the force bound); ``travel_limit`` (m) and ``tire_load_limit`` (–) are
-    short for soft bounds on ``suspension_travel`` and ``tire_load_ratio``."""
+    short for soft bounds on ``suspension_travel`` and
+    ``dynamic_tire_load_ratio`` (|dynamic tyre force| / static load)."""
 
     kind = "mpc"
     optimisation = True
@@ -141,7 +144,7 @@ class MPC(Controller):
                              f"{int(horizon) - 1}, got {delay!r}")
         self.costs = _terms(DEFAULT_WEIGHTS if weights is None else weights, Cost)
         self.bounds = _terms(constraints, Bound)
-        for sig, value in (("suspension_travel", travel_limit), ("tire_load_ratio", tire_load_limit)):
+        for sig, value in (("suspension_travel", travel_limit), ("dynamic_tire_load_ratio", tire_load_limit)):
             if value is not None:
                 self.bounds.append(Bound(sig, float(value)))
         if np.isfinite(force_limit) and not any(b.signal == "force" for b in self.bounds):
@@ -253,8 +256,12 @@ class MPC(Controller):
         soft = [i for i, n in enumerate(rows) if n in zlo]
         rate = any(t.signal == "force_rate" for t in (*self.costs, *self.bounds))
         self.layout = dict(nx=dp.A.shape[0], nu=nu, nv=nu if rate else 0, nz=len(rows), ns=len(soft))
-        self._qp(dp, C, D, E, q, r, rv, soft, [zlo[rows[i]] for i in soft], [zhi[rows[i]] for i in soft],
-                 P, (ulo, uhi), (vlo, vhi))
+        rest = np.array(model.h(np.zeros(model.x.numel()), np.zeros(nu), np.zeros(model.w.numel()),
+                                model.param_vector(plant.params))).ravel()[[model.output_index(n) for n in rows]]
+        # z is the deviation from the static equilibrium: a bound on an output's value (e.g. the
+        # tyre load ratio, 1 at rest) is a bound on its deviation from the value at rest
+        self._qp(dp, C, D, E, q, r, rv, soft, [zlo[rows[i]] - rest[i] for i in soft],
+                 [zhi[rows[i]] - rest[i] for i in soft], P, (ulo, uhi), (vlo, vhi))
         self._functions(dp, C, D, E)
         self.reset()
 

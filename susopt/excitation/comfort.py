@@ -17,8 +17,11 @@ output for NLPs: rollouts integrate it with the model);
 transform of each section, cascaded as second-order sections, as in the
 ISO 8041 reference implementation (one ``bilinear`` per section), starting
 at rest; the cascade runs as an exact block recursion in numpy (no
-``scipy.signal`` import on the way to every metric). Comfort labels follow ISO 2631-1:1997 Annex C (public transport),
-whose bands overlap.
+``scipy.signal`` import on the way to every metric). Shocks (§6.3): the
+vibration dose value :func:`vdv`, the running RMS :func:`running_rms` and its
+maximum :func:`mtvv` (τ = 1 s), the :func:`crest_factor`. Comfort labels
+follow ISO 2631-1:1997 Annex C (public transport), whose bands overlap, and
+are given only where the basic RMS method applies (:func:`shock_reason`).
 """
 
 from __future__ import annotations
@@ -39,6 +42,16 @@ COMFORT = (
     (2.0, np.inf, "extremely uncomfortable"),
 )
 """ISO 2631-1 Annex C bands of the weighted RMS acceleration (m/s²): [low, high) and reaction."""
+
+TAU = 1.0
+"""Integration time τ (s) of the running RMS of ISO 2631-1 §6.3.1 (the standard's recommended value)."""
+
+CREST_LIMIT = 9.0
+"""Largest crest factor for which the basic RMS method is sufficient (ISO 2631-1 §6.2.1)."""
+MTVV_RATIO = 1.5
+"""ISO 2631-1 §6.3.3 (eq. 6): above this MTVV/a_w the additional methods are needed."""
+VDV_RATIO = 1.75
+"""ISO 2631-1 §6.3.3 (eq. 7): above this VDV/(a_w T^(1/4)) the additional methods are needed."""
 
 
 def wk_sections(params: dict = WK) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -148,6 +161,45 @@ def weighted_rms(acceleration, dt: float, axis: int = -1):
     return np.sqrt(np.mean(aw * aw, axis=axis))
 
 
+def vdv(weighted, dt: float, axis: int = -1):
+    """Vibration dose value (ISO 2631-1 §6.3.2, eq. 5) of a Wk-weighted
+    acceleration sampled every ``dt`` (s): (∫ a_w⁴ dt)^(1/4), the integral the
+    sum over the samples times dt; m/s^1.75."""
+    aw = np.asarray(weighted, dtype=float)
+    return (dt * np.sum(aw ** 4, axis=axis)) ** 0.25
+
+
+def window_samples(dt: float, tau: float = TAU) -> int:
+    """Samples of the running-RMS window: round(τ/dt), at least 1."""
+    return max(1, int(round(tau / dt)))
+
+
+def running_rms(weighted, dt: float, tau: float = TAU, axis: int = -1) -> np.ndarray:
+    """The running RMS of ISO 2631-1 §6.3.1 (eq. 2, linear integration) at
+    every sample: sqrt of the sum of the last n = round(τ/dt) squares over n,
+    the signal zero before the first sample."""
+    aw = np.moveaxis(np.asarray(weighted, dtype=float), axis, -1)
+    n = window_samples(dt, tau)
+    total = np.cumsum(aw * aw, axis=-1)
+    ahead = np.zeros_like(total)
+    ahead[..., n:] = total[..., :-n] if n < total.shape[-1] else 0.0
+    return np.moveaxis(np.sqrt(np.maximum(total - ahead, 0.0) / n), -1, axis)
+
+
+def mtvv(weighted, dt: float, tau: float = TAU, axis: int = -1):
+    """Maximum transient vibration value (ISO 2631-1 §6.3.1, eq. 4): the
+    largest running RMS (:func:`running_rms`, τ = 1 s) of a Wk-weighted
+    acceleration; m/s²."""
+    return np.max(running_rms(weighted, dt, tau, axis), axis=axis)
+
+
+def crest_factor(weighted, axis: int = -1):
+    """max abs(a_w) / rms(a_w) of a Wk-weighted acceleration (ISO 2631-1 §6.2.1)."""
+    aw = np.asarray(weighted, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.max(np.abs(aw), axis=axis) / np.sqrt(np.mean(aw * aw, axis=axis))
+
+
 def comfort_label(aw: float) -> str:
     """ISO 2631-1 Annex C reaction to the weighted RMS ``aw`` (m/s²); in the
     overlaps of the standard's bands both reactions, e.g. "a little
@@ -158,14 +210,50 @@ def comfort_label(aw: float) -> str:
     return labels[0] if len(labels) == 1 else f"{labels[0]} to {labels[-1]}"
 
 
-def labels(metrics: dict) -> dict[str, str]:
+def shock_reason(metrics: dict, prefix: str = "", duration: float | None = None) -> str | None:
+    """Why the basic RMS method of ISO 2631-1 does not suffice for the
+    metrics dict (``prefix``: "" for the body, "seat_"), or None: a crest
+    factor above :data:`CREST_LIMIT` (§6.2.1), or one of the ratios of §6.3.3
+    above its value, MTVV/a_w > :data:`MTVV_RATIO` or VDV/(a_w T^(1/4)) >
+    :data:`VDV_RATIO` (T = ``duration``, s, the measured time; not checked
+    without it)."""
+    get = {k: metrics.get(f"{prefix}{k}") for k in ("crest_factor", "rms_weighted_acceleration",
+                                                     "vdv_weighted_acceleration", "mtvv_weighted_acceleration")}
+    aw = get["rms_weighted_acceleration"]
+    checks = [("crest factor", get["crest_factor"], CREST_LIMIT)]
+    if aw is not None and aw > 0:
+        if get["mtvv_weighted_acceleration"] is not None:
+            checks.append(("MTVV/a_w", get["mtvv_weighted_acceleration"] / aw, MTVV_RATIO))
+        if get["vdv_weighted_acceleration"] is not None and duration:
+            checks.append(("VDV/(a_w T^1/4)", get["vdv_weighted_acceleration"] / (aw * duration ** 0.25), VDV_RATIO))
+    broken = [f"{name} {value:.3g} > {limit:g}" for name, value, limit in checks if value is not None and value > limit]
+    return "; ".join(broken) or None
+
+
+def shock_label(metrics: dict, prefix: str = "", duration: float | None = None) -> str | None:
+    """The label in place of the RMS reaction when :func:`shock_reason`
+    finds the basic method insufficient (naming the VDV and MTVV, the
+    measures of §6.3), else None."""
+    reason = shock_reason(metrics, prefix, duration)
+    if reason is None:
+        return None
+    rated = [f"{name} {metrics[key]:.3g} {unit}" for name, key, unit in
+             (("VDV", f"{prefix}vdv_weighted_acceleration", "m/s^1.75"),
+              ("MTVV", f"{prefix}mtvv_weighted_acceleration", "m/s²")) if key in metrics]
+    return (f"not rated by the RMS ({reason}: the basic method of ISO 2631-1 §6.2 does not suffice for this "
+            "shock); the measures are VDV and MTVV (§6.3)" + (f": {', '.join(rated)}" if rated else ""))
+
+
+def labels(metrics: dict, duration: float | None = None) -> dict[str, str]:
     """Comfort labels of a metrics dict (``susopt.metrics.registry.summary``):
-    ``comfort`` for the body and ``seat_comfort`` for the seat, where present."""
+    ``comfort`` for the body and ``seat_comfort`` for the seat, where present:
+    the ISO 2631-1 Annex C reaction to the weighted RMS where the basic method
+    applies, else :func:`shock_label` (``duration``: the measured time, s)."""
     out = {}
-    for key, label in (("rms_weighted_acceleration", "comfort"),
-                       ("seat_rms_weighted_acceleration", "seat_comfort")):
+    for key, label, prefix in (("rms_weighted_acceleration", "comfort", ""),
+                               ("seat_rms_weighted_acceleration", "seat_comfort", "seat_")):
         if key in metrics:
-            out[label] = comfort_label(metrics[key])
+            out[label] = shock_label(metrics, prefix, duration) or comfort_label(metrics[key])
     return out
 
 

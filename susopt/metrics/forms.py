@@ -112,6 +112,27 @@ class Form:
     """The tuner's block kind (module doc), None when not tunable."""
     not_tunable = ""
     """Why the tuner cannot use the form (when :attr:`nlp` is None): one line."""
+    sides: tuple[str, ...] = ("max",)
+    """The sides of a limit (:mod:`susopt.metrics.limits`: ``"min"``, ``"max"``)
+    the NLP holds exactly: an upper limit on a maximum is a bound on its
+    epigraph variable, a lower limit on a minimum too (the epigraph of
+    max(−y)); a lower limit on a maximum is a choice between samples (not
+    smooth, not held); a smooth form takes both."""
+    not_minimised = ""
+    """Why the form cannot be an objective term (minimised), or "" when it can."""
+    floor = 0.0
+    """Epigraph forms: the least value, and the lower bound of the epigraph
+    variable (in units of the metric's scale): 0 for a peak or an RMS, −inf
+    for a signed extreme."""
+    sign = 1.0
+    """Epigraph forms: the metric is ``sign`` × the epigraph's max: −1 for a
+    minimum, min y = −max(−y)."""
+    summarised = True
+    """In every :func:`susopt.metrics.registry.summary` and a sweep's default
+    metrics. False: on request only (``summary(..., every=True)``, a sweep's
+    ``metrics`` list, the tuner), for a streamed accumulator of many slots (the
+    MTVV) or one whose sweep value cannot equal the single run's to round-off
+    (the crest factor, a ratio carrying the Wk filter's relative round-off)."""
 
     def reported_for(self, excitation_kind: str) -> bool:
         """Whether a trajectory under an excitation of ``excitation_kind``
@@ -145,25 +166,29 @@ class Form:
 
 @dataclass(frozen=True)
 class Pointwise:
-    """A pointwise function g of an output, in numpy and in CasADi, with its text."""
+    """A pointwise function g of an output, in numpy and in CasADi, with its
+    text and ``levels``: c -> the values of y where g(y) = c (a limit's lines)."""
 
     text: str
     numpy: Callable
     casadi: Callable
+    levels: Callable
 
 
-ABS = Pointwise("abs(y)", np.abs, ca.fabs)
+ABS = Pointwise("abs(y)", np.abs, ca.fabs, lambda c: (c, -c))
+NEGATIVE = Pointwise("−y", np.negative, lambda y: -y, lambda c: (-c,))
+SIGNED = Pointwise("y", np.positive, lambda y: y, lambda c: (c,))
 
 
 class Peak(Form):
     """max(0, max over the samples of g(y_k)) (``peak``: g = abs, where the
-    floor 0 changes nothing).
+    floor 0 changes nothing; a one-sided peak, max(−y, 0) or max(y, 0), is
+    a Peak with g(y) = −y or y).
 
-    Streamed: the running max of g(y_k) from 0 (a NaN sample, which
-    ``fmax`` skips, is restored from the sum of squares). NLP: the epigraph
-    g(y_k)/s − γ <= 0 on every sample with γ >= 0 (min γ is the peak exactly;
-    an upper limit is an upper bound on γ). A one-sided peak, max(−y, 0) or
-    max(y, 0), is a Peak with g(y) = −y or y.
+    Streamed: the running max of g(y_k) from the floor 0 (a NaN sample,
+    which ``fmax`` skips, is restored from the sum of squares). NLP: the
+    epigraph g(y_k)/s − γ <= 0 on every sample with γ >= 0 (min γ is the peak
+    exactly; an upper limit is an upper bound on γ).
     """
 
     nlp = "epigraph"
@@ -173,20 +198,51 @@ class Peak(Form):
         self.doc = f"max(0, max over the samples of {of.text})"
 
     def values(self, y, grid=None):
-        return np.maximum(np.max(self.of.numpy(y), axis=-1), 0.0)
+        return self.sign * np.maximum(np.max(self.of.numpy(y), axis=-1), self.floor)
 
     def initial(self, dt):
-        return [0.0]
+        return [self.floor]
 
     def fold(self, slots, y, sample):
         return [ca.fmax(slots[0], self.of.casadi(y))]
 
     def finish(self, slots, squares, grid):
-        return np.where(np.isnan(squares), np.nan, slots[:, 0])
+        return np.where(np.isnan(squares), np.nan, self.sign * slots[:, 0])
 
     def epigraph(self, y):
         """g(y) of the samples ``y`` (CasADi): the epigraph rows' left side, unscaled."""
         return self.of.casadi(y)
+
+
+class Maximum(Peak):
+    """The signed maximum over the samples, max y_k (no floor): the epigraph
+    of :class:`Peak` with g(y) = y and γ free below."""
+
+    floor = -np.inf
+
+    def __init__(self, name: str = "maximum"):
+        super().__init__(name, SIGNED)
+        self.doc = "max over the samples of y (signed)"
+
+
+class Minimum(Peak):
+    """The minimum over the samples, min y_k = −max(−y_k), the worst output
+    the smallest. Streamed: the running max of −y from −inf. NLP: the epigraph
+    of max(−y) (rows −y_k/s − γ <= 0, γ free below); a lower limit L on the
+    minimum is the upper bound −L/s on γ, exact. An upper limit on a
+    minimum (some sample below it) is not held, nor is a minimum minimised."""
+
+    floor, sign, sides = -np.inf, -1.0, ("min",)
+    not_minimised = ("is a minimum: limit it from below in the constraints (`{ min = ... }`); "
+                     "minimising it would lower it")
+
+    def __init__(self, name: str = "minimum"):
+        super().__init__(name, NEGATIVE)
+        self.doc = "min over the samples of y (signed)"
+
+    def worst(self, per_output):
+        """The smallest over the outputs."""
+        return np.min(np.asarray(per_output, dtype=float), axis=0)
 
 
 class Rms(Form):
@@ -197,6 +253,7 @@ class Rms(Form):
     """
 
     name, doc, nlp = "rms", "sqrt(mean over the samples of y²)", "smooth"
+    sides = ("min", "max")
 
     def values(self, y, grid=None):
         return np.sqrt(np.mean(np.square(y), axis=-1))
@@ -210,9 +267,9 @@ class Rms(Form):
     def finish(self, slots, squares, grid):
         return np.sqrt(squares / len(grid.t))
 
-    def smooth(self, y, n_samples: int):
-        """sqrt(Σ_k y_k² / M) of each row of ``y`` (CasADi, rows × M samples)."""
-        return ca.sqrt(ca.sum2(y ** 2) / n_samples)
+    def smooth(self, y, dt: float):
+        """sqrt(Σ_k y_k² / M) of each row of ``y`` (CasADi, rows × M samples; ``dt`` unused)."""
+        return ca.sqrt(ca.sum2(y ** 2) / y.size2())
 
 
 @lru_cache(maxsize=8)
@@ -258,6 +315,119 @@ class WeightedRms(Rms):
 
     def finish(self, slots, squares, grid):
         return np.sqrt(slots[:, -1] / len(grid.t))
+
+
+class Vdv(Form):
+    """The vibration dose value of ISO 2631-1 §6.3.2 on the Wk-weighted
+    output (:func:`susopt.excitation.comfort.vdv`): (dt Σ_k y_w,k⁴)^(1/4),
+    m/s^1.75 for an acceleration.
+
+    Streamed: the Wk filter (:func:`wk_fold`), then the sum of y_w⁴. NLP: one
+    smooth row (dt Σ y_w⁴)^(1/4) on the weighted rollout (the filter is
+    linear, as for :class:`WeightedRms`); both limit sides exact.
+    """
+
+    name, signal, nlp, sides = "vdv", "wk", "smooth", ("min", "max")
+    doc = "(dt × sum over the samples of y_w⁴)^(1/4) of the ISO 2631-1 Wk-weighted output y_w"
+
+    def values(self, y, grid):
+        return comfort.vdv(comfort.weight(y, grid.dt), grid.dt)
+
+    def initial(self, dt):
+        return [0.0] * (2 * len(_wk_sections(dt)) + 1)  # filter states, sum of fourth powers
+
+    def fold(self, slots, y, sample):
+        states, weighted = wk_fold(slots[:-1], y, sample.dt)
+        square = weighted * weighted
+        return [*states, slots[-1] + square * square]
+
+    def finish(self, slots, squares, grid):
+        return (grid.dt * slots[:, -1]) ** 0.25
+
+    def smooth(self, y, dt: float):
+        """(dt Σ_k y_k⁴)^(1/4) of each row of ``y`` (CasADi, rows × samples)."""
+        return (dt * ca.sum2(y ** 4)) ** 0.25
+
+
+class Mtvv(Form):
+    """The maximum transient vibration value of ISO 2631-1 §6.3.1 on the
+    Wk-weighted output (:func:`susopt.excitation.comfort.mtvv`): the largest
+    running RMS over the last τ = 1 s (n = round(τ/dt) samples, the signal
+    zero before the start), m/s² for an acceleration.
+
+    Streamed: the Wk filter, the last n squares (oldest first: O(n) slots,
+    recorded on request only), their running sum and its
+    running maximum. NLP: the epigraph sqrt(W_k/n)/s − γ <= 0 of the window
+    sums W_k over the samples (:meth:`running`); an upper limit is a bound on γ.
+    """
+
+    name, signal, nlp = "mtvv", "wk", "running"
+    doc = "max over the samples of the running RMS of the ISO 2631-1 Wk-weighted output over the last 1 s"
+    summarised = False
+
+    def values(self, y, grid):
+        return comfort.mtvv(comfort.weight(y, grid.dt), grid.dt)
+
+    def initial(self, dt):
+        n = comfort.window_samples(dt)
+        return [0.0] * (2 * len(_wk_sections(dt)) + n + 2)  # filter, last n squares, window sum, its max
+
+    def fold(self, slots, y, sample):
+        n = comfort.window_samples(sample.dt)
+        q = len(slots) - n - 2
+        states, weighted = wk_fold(slots[:q], y, sample.dt)
+        window, total, top = slots[q:q + n], slots[q + n], slots[q + n + 1]
+        square = weighted * weighted
+        total = total + square - window[0]
+        return [*states, *window[1:], square, total, ca.fmax(top, total)]
+
+    def finish(self, slots, squares, grid):
+        """sqrt(max/n); NaN when a sample, or the window sum (a NaN never leaves it), is NaN."""
+        n = comfort.window_samples(grid.dt)
+        return np.where(np.isnan(squares) | np.isnan(slots[:, -2]), np.nan, np.sqrt(slots[:, -1] / n))
+
+    @staticmethod
+    def running(y, dt: float, first: int):
+        """sqrt(W_k/n) for the samples k >= max(first + n − 1, 0), clipped to the
+        last sample (CasADi column): W_k the sum of the last n squares of the
+        column ``y``. ``first``: the first sample the signal can be nonzero;
+        while the window fills from it W_k does not decrease, so the earlier
+        samples never hold the maximum (and their W, 0 before the signal
+        starts, would have no derivative under the root)."""
+        n, m = comfort.window_samples(dt), y.numel()
+        total = ca.cumsum(y ** 2)
+        start = min(max(first + n - 1, 0), m - 1)
+        if start >= n:
+            ahead = total[start - n:m - n]
+        else:  # windows that begin before the first sample: the signal is 0 there
+            ahead = ca.vertcat(ca.DM.zeros(min(n, m) - start), total[0:max(m - n, 0)])
+        return ca.sqrt((total[start:] - ahead) / n)
+
+
+class CrestFactor(Form):
+    """max abs(y_w) / rms(y_w) of the Wk-weighted output (ISO 2631-1 §6.2.1:
+    above 9 the basic RMS method is not sufficient). Streamed: the Wk
+    filter, the running max of abs(y_w) and the sum of y_w². Reported, not tunable."""
+
+    name, signal, summarised = "crest_factor", "wk", False
+    doc = "max abs(y_w) / rms(y_w) of the ISO 2631-1 Wk-weighted output y_w"
+    not_tunable = ("crest_factor is reported, not tunable: it says which comfort measure applies; "
+                   "tune rms_weighted_acceleration, vdv_weighted_acceleration or mtvv_weighted_acceleration")
+
+    def values(self, y, grid):
+        return comfort.crest_factor(comfort.weight(y, grid.dt))
+
+    def initial(self, dt):
+        return [0.0] * (2 * len(_wk_sections(dt)) + 2)  # filter states, max abs, sum of squares
+
+    def fold(self, slots, y, sample):
+        states, weighted = wk_fold(slots[:-2], y, sample.dt)
+        return [*states, ca.fmax(slots[-2], ca.fabs(weighted)), slots[-1] + weighted * weighted]
+
+    def finish(self, slots, squares, grid):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = slots[:, -2] / np.sqrt(slots[:, -1] / len(grid.t))
+        return np.where(np.isnan(squares), np.nan, ratio)
 
 
 def settling_time(t, y, final=0.0, amplitude=1.0, onset=0.0, band=0.02):
@@ -445,7 +615,7 @@ class LiftOff(Form):
 
     name, doc = "lift_off", "dt × the number of samples with y <= 0"
     not_tunable = ("tire_lift_off_time is reported, not tunable (a count of samples has no derivative): "
-                   "limit max_tire_load_ratio instead")
+                   "limit min_tire_load_ratio from below instead")
 
     def values(self, y, grid):
         return lift_off_time(y, grid.dt)
@@ -501,5 +671,6 @@ def get(name: str) -> Form:
         raise ValueError(f"unknown metric form {name!r}{hint(name, FORMS)}") from None
 
 
-for _form in (Peak(), Rms(), WeightedRms(), Settling(), Overshoot(), Stationary(), LiftOff()):
+for _form in (Peak(), Peak("negative_peak", NEGATIVE), Peak("positive_peak", SIGNED), Maximum(), Minimum(),
+              Rms(), WeightedRms(), Vdv(), Mtvv(), CrestFactor(), Settling(), Overshoot(), Stationary(), LiftOff()):
     register_form(_form)

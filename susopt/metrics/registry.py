@@ -21,9 +21,9 @@ from ..errors import AccuracyWarning
 from . import forms as _forms
 from .forms import lift_off_time, overshoot, settling_from, settling_time
 
-__all__ = ["BAND", "FORMS", "REGISTRY", "STATIONARY", "Metric", "available", "evaluate", "keys_of", "lift_off_time",
-           "measure", "overshoot", "peak", "register", "rms", "settling_from", "settling_time", "summary", "unit",
-           "wheel_lift_off", "worst"]
+__all__ = ["BAND", "FORMS", "LIFT_OFF", "REGISTRY", "STATIONARY", "Metric", "available", "evaluate", "keys_of",
+           "lift_off_time", "lifts_off", "measure", "overshoot", "peak", "register", "rms", "settling_from",
+           "settling_time", "summary", "unit", "wheel_lift_off", "worst"]
 
 BAND = 0.02
 """Default settling band, as a fraction of the reference amplitude A."""
@@ -56,9 +56,17 @@ class Metric:
     accumulator and NLP reformulation):
 
     - ``peak``: max over the samples of abs(y) (NLP: epigraph rows);
+      ``negative_peak``, ``positive_peak``: max(0, max(−y)) and max(0, max y)
+      (the same epigraph over −y, y);
+    - ``maximum``, ``minimum``: the signed max y and min y (epigraphs of y
+      and −y; a lower limit on a minimum bounds its epigraph variable);
     - ``rms``: sqrt(mean(y²)) (NLP: the mean square, smooth);
     - ``weighted_rms``: RMS after the ISO 2631-1 Wk filter (NLP: the filter
       applied to the rollout, then the mean square);
+    - ``vdv``: (dt Σ y_w⁴)^(1/4) of the Wk-weighted output (smooth);
+      ``mtvv``: the largest 1 s running RMS of it (epigraph over the
+      running windows); ``crest_factor``: max abs(y_w)/rms(y_w) (reported,
+      not tunable);
     - ``settling``: time from the onset to the last band crossing (NLP: the
       crossing instant on its lobe);
     - ``overshoot``: step overshoot in % (reported, not tunable);
@@ -112,9 +120,31 @@ for _args in (
     ("seat_rms_acceleration", "seat_acceleration", "m/s²", "rms", "RMS of the seat vertical acceleration"),
     ("seat_rms_weighted_acceleration", "seat_acceleration", "m/s²", "weighted_rms",
      "RMS of the seat acceleration after the ISO 2631-1 Wk weighting"),
+    ("vdv_weighted_acceleration", "acceleration", "m/s^1.75", "vdv",
+     "vibration dose value (ISO 2631-1 §6.3.2) of the Wk-weighted body acceleration: (dt Σ a_w⁴)^(1/4)"),
+    ("mtvv_weighted_acceleration", "acceleration", "m/s²", "mtvv",
+     "maximum transient vibration value (ISO 2631-1 §6.3.1): the largest 1 s running RMS of the Wk-weighted "
+     "body acceleration"),
+    ("crest_factor", "acceleration", "–", "crest_factor",
+     "max abs(a_w) / rms(a_w) of the Wk-weighted body acceleration (> 9: the basic RMS method does not apply)"),
+    ("seat_vdv_weighted_acceleration", "seat_acceleration", "m/s^1.75", "vdv",
+     "vibration dose value of the Wk-weighted seat acceleration"),
+    ("seat_mtvv_weighted_acceleration", "seat_acceleration", "m/s²", "mtvv",
+     "maximum transient vibration value of the Wk-weighted seat acceleration"),
+    ("seat_crest_factor", "seat_acceleration", "–", "crest_factor",
+     "max abs(a_w) / rms(a_w) of the Wk-weighted seat acceleration"),
     ("max_suspension_travel", "travel", "m", "peak", "max abs(suspension deflection), over all corners"),
-    ("max_tire_load_ratio", "tire_load_ratio", "–", "peak",
-     "max abs(dynamic tyre force) / static wheel load, over all wheels (> 1: the wheel would lift off)"),
+    ("max_compression_travel", "travel", "m", "negative_peak",
+     "max(0, max over the samples of −travel): the deepest bump (compression) travel, over all corners"),
+    ("max_extension_travel", "travel", "m", "positive_peak",
+     "max(0, max over the samples of travel): the largest rebound (extension) travel, over all corners"),
+    ("min_tire_load_ratio", "tire_load_ratio", "–", "minimum",
+     "min over the samples of (static + dynamic tyre force) / static wheel load, the lowest wheel: "
+     "<= 0 means the wheel leaves the road"),
+    ("max_tire_load_ratio", "tire_load_ratio", "–", "maximum",
+     "max over the samples of (static + dynamic tyre force) / static wheel load, the highest wheel"),
+    ("max_dynamic_tire_load_ratio", "dynamic_tire_load_ratio", "–", "peak",
+     "max abs(dynamic tyre force) / static wheel load, over all wheels"),
     ("max_force", "force", "N", "peak", "closed loops: max abs(actuator force), over all actuators"),
     ("max_bump_stop_force", "bump_stop_force", "N", "peak",
      "nonlinear models with bump stops: max bump-stop force, over all corners"),
@@ -126,7 +156,7 @@ for _args in (
      "stationary RMS of the ISO 2631-1 Wk-weighted body acceleration (filter states appended)"),
     ("stationary_rms_suspension_travel", "travel", "m", "stationary",
      "stationary RMS suspension travel, worst corner"),
-    ("stationary_rms_tire_load_ratio", "tire_load_ratio", "–", "stationary",
+    ("stationary_rms_tire_load_ratio", "dynamic_tire_load_ratio", "–", "stationary",
      "stationary RMS dynamic tyre force / static wheel load, worst wheel"),
     ("seat_stationary_rms_acceleration", "seat_acceleration", "m/s²", "stationary",
      "stationary RMS seat acceleration"),
@@ -142,14 +172,17 @@ def unit(name: str) -> str:
     return metric.unit if metric else ""
 
 
-def available(model, excitation_kind: str) -> list[str]:
+def available(model, excitation_kind: str, every: bool = False) -> list[str]:
     """The metric keys :func:`summary` reports for ``model`` under an
     excitation of ``excitation_kind``: ``overshoot`` for steps only,
     ``settling_time`` for all but stationary random roads, and only the
     metrics whose role the model has (the ``stationary`` ones come from
-    :func:`susopt.analysis.stationary.report`, not from a trajectory)."""
+    :func:`susopt.analysis.stationary.report`, not from a trajectory).
+    ``every``: also those reported on request only (MTVV, crest factor:
+    :attr:`susopt.metrics.forms.Form.summarised`)."""
     return [key for key, metric in REGISTRY.items()
-            if metric.role in model.roles and metric.formula.reported_for(excitation_kind)]
+            if metric.role in model.roles and metric.formula.reported_for(excitation_kind)
+            and (every or metric.formula.summarised)]
 
 
 def _value(metric: Metric, y, grid: _forms.GridContext):
@@ -166,11 +199,22 @@ def worst(metric: Metric, per_output):
     return metric.formula.worst(per_output)
 
 
-def wheel_lift_off(values: dict, model) -> bool:
-    """True when a tyre that cannot lift off (linear, pulling the wheel to
-    the road) goes into tension: ``max_tire_load_ratio`` > 1 without
-    ``[model.tire] lift_off``. The flag for simulate, tune and sweep outputs."""
-    return "tire_force" not in model.roles and values.get("max_tire_load_ratio", 0.0) > 1.0
+LIFT_OFF = "min_tire_load_ratio"
+"""The metric whose value <= 0 means a wheel leaves the road (:func:`wheel_lift_off`)."""
+
+
+def lifts_off(min_tire_load_ratio):
+    """Whether the wheel leaves the road: ``min_tire_load_ratio`` <= 0 (a
+    number or an array; NaN: no). With lift-off modelled the tyre force is
+    exactly 0 while airborne, so this is ``tire_lift_off_time`` > 0 too."""
+    return np.asarray(min_tire_load_ratio) <= 0.0
+
+
+def wheel_lift_off(values: dict) -> bool:
+    """The lift-off flag of a metrics dict (simulate, tune and sweep outputs):
+    :func:`lifts_off` of its ``min_tire_load_ratio``, or ``tire_lift_off_time``
+    > 0 where lift-off is modelled (False without tyres)."""
+    return bool(lifts_off(values.get(LIFT_OFF, np.nan)) or values.get("tire_lift_off_time", 0.0) > 0)
 
 
 def evaluate(keys, series: dict, t, final, amplitude, onset: float = 0.0, band: float = BAND) -> dict:
@@ -186,15 +230,16 @@ def evaluate(keys, series: dict, t, final, amplitude, onset: float = 0.0, band: 
     return {key: _value(REGISTRY[key], np.asarray(series[REGISTRY[key].role]), grid) for key in keys}
 
 
-def summary(trajectory, band: float = BAND) -> dict:
+def summary(trajectory, band: float = BAND, every: bool = False) -> dict:
     """The metrics of a :class:`susopt.sim.simulation.Trajectory`.
 
-    The keys are :func:`available` for the model and excitation; values are
+    The keys are :func:`available` for the model and excitation (``every``:
+    with those reported on request, the shock measures); values are
     :func:`evaluate` of the trajectory's outputs. A NaN settling time (still
     outside the band at the end) raises a warning.
     """
     ctx, model = trajectory.context, trajectory.model
-    keys = available(model, ctx.kind)
+    keys = available(model, ctx.kind, every)
     series = {role: trajectory.output(model.roles[role]) for role in {REGISTRY[k].role for k in keys}}
     values = evaluate(keys, series, trajectory.t, ctx.final, ctx.amplitude, ctx.onset, band)
     out = {key: float(value) for key, value in values.items()}

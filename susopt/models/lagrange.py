@@ -128,7 +128,8 @@ def vehicle(kind: str, params: tuple[Param, ...], corners: tuple[Corner, ...], r
     outputs = _outputs(kin, lag, u, w, P)
     roles = {"displacement": ("body_displacement",), "acceleration": ("body_acceleration",),
              "travel": tuple(f"suspension_travel_{c.name}" for c in corners),
-             "tire_load_ratio": tuple(f"tire_load_ratio_{c.name}" for c in corners)}
+             "tire_load_ratio": tuple(f"tire_load_ratio_{c.name}" for c in corners),
+             "dynamic_tire_load_ratio": tuple(f"dynamic_tire_load_ratio_{c.name}" for c in corners)}
     if seat:
         roles["seat_acceleration"] = ("seat_acceleration",)
     energy = ca.Function("energy", [x, u, w, p], [lag.energy(), 2 * lag.D, lag.input_power(w[0::2], w[1::2]),
@@ -165,17 +166,21 @@ def _energies(kin: Kinematics, q, qd, u, w, P):
 
 def _outputs(kin: Kinematics, lag: Lagrangian, u, w, P) -> dict:
     """Coordinates, their rates and accelerations, and per corner the body
-    point, travel, tyre deflection, dynamic tyre force, tyre load ratio
-    (to the static load) and actuator force; the seat travel."""
+    point, travel, tyre deflection, dynamic tyre force, the tyre load ratio
+    (static + dynamic)/static and the dynamic ratio dynamic/static (the static
+    load from the static deflection of the Lagrangian) and the actuator
+    force; the seat travel."""
     q, qd = lag.q, lag.qdot
     outputs = kin.dof_outputs(q, qd, lag.accelerations)
     static = lag.static_deflection(kin.gravity_potential(q, P))
     for i, c in enumerate(kin.corners):
         kt = P[f"{c.axle}_tire_stiffness"]
         tire_force = kt * (w[2 * i] - kin.wheel(q, i)) + P[f"{c.axle}_tire_damping"] * (w[2 * i + 1] - kin.wheel(qd, i))
+        static_load = -kt * kin.wheel(static, i)
         outputs.update(kin.corner_outputs(q, w, i, P))
         outputs.update({f"tire_force_{c.name}": tire_force,
-                        f"tire_load_ratio_{c.name}": tire_force / (-kt * kin.wheel(static, i)),
+                        f"tire_load_ratio_{c.name}": (static_load + tire_force) / static_load,
+                        f"dynamic_tire_load_ratio_{c.name}": tire_force / static_load,
                         f"force_{c.name}": u[i]})
     if kin.seat:
         outputs["seat_travel"] = kin.seat_travel(q, P)

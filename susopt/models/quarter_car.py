@@ -6,7 +6,10 @@
 
 Displacements (m) from static equilibrium, upwards; F (N) is the actuator
 force between the masses, positive pushing the body up and the wheel down;
-z_r is the road (m). Defaults: MATLAB Robust Control Toolbox "active
+z_r is the road (m). The tyre force output is the dynamic one, k_t (z_r − z_u)
++ c_t (z_r' − z_u'); ``tire_load_ratio`` = (static + dynamic)/static load
+(1 at rest, <= 0: the wheel would leave the road), ``dynamic_tire_load_ratio``
+= dynamic/static, the static load (m_s + m_u) g. Defaults: MATLAB Robust Control Toolbox "active
 suspension" example (m_s 300 kg, m_u 60 kg, k_s 16 kN/m, c_s 1 kN s/m,
 k_t 190 kN/m).
 """
@@ -43,6 +46,7 @@ def build() -> Model:
 
     suspension = ks * (zs - zu) + cs * (vs - vu)
     tire_force = kt * (zr - zu) + ct * (vr - vu)
+    static_load = (ms + mu) * GRAVITY
     acc_s = (-suspension + u[0]) / ms
     acc_u = (suspension - u[0] + tire_force) / mu
 
@@ -51,7 +55,8 @@ def build() -> Model:
         "body_velocity": vs, "wheel_velocity": vu,
         "body_acceleration": acc_s, "wheel_acceleration": acc_u,
         "suspension_travel": zs - zu, "tire_deflection": zu - zr,
-        "tire_force": tire_force, "tire_load_ratio": tire_force / ((ms + mu) * GRAVITY),
+        "tire_force": tire_force, "tire_load_ratio": (static_load + tire_force) / static_load,
+        "dynamic_tire_load_ratio": tire_force / static_load,
         "force": u[0],
     }
 
@@ -62,7 +67,8 @@ def build() -> Model:
         kind="quarter_car", states=STATES, inputs=("force",), disturbances=("road", "road_velocity"),
         params=PARAMS, x=x, u=u, w=w, p=p, rhs=ca.vertcat(vs, acc_s, vu, acc_u), outputs=outputs,
         roles={"displacement": ("body_displacement",), "acceleration": ("body_acceleration",),
-               "travel": ("suspension_travel",), "tire_load_ratio": ("tire_load_ratio",)},
+               "travel": ("suspension_travel",), "tire_load_ratio": ("tire_load_ratio",),
+               "dynamic_tire_load_ratio": ("dynamic_tire_load_ratio",)},
         excitation_samples=excitation_samples,
         description=__doc__.splitlines()[0],
     )

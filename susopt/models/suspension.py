@@ -143,7 +143,9 @@ class _Corners:
 
 def _outputs(kin: Kinematics, groups: dict[str, Group], P: dict, coordinates, u, w, corner_out, qs_tire) -> dict:
     """The ``coordinates`` (q, q', q''), and per corner the kinematics, the
-    tyre force and load ratio, the actuator and element forces and the damper
+    (total) tyre force, the tyre load ratio total/static (1 at rest, exactly
+    0 while a lift-off tyre is airborne) and the dynamic ratio
+    (total − static)/static, the actuator and element forces and the damper
     velocity; the seat travel."""
     q, qd, qdd = coordinates
     outputs = kin.dof_outputs(q, qd, qdd)
@@ -153,7 +155,8 @@ def _outputs(kin: Kinematics, groups: dict[str, Group], P: dict, coordinates, u,
         outputs.update(kin.corner_outputs(q, w, i, P))
         outputs.update({
             f"tire_force{s}": o["tire_force"],
-            f"tire_load_ratio{s}": (o["tire_force"] - qs_tire[i]) / qs_tire[i],
+            f"tire_load_ratio{s}": o["tire_force"] / qs_tire[i],
+            f"dynamic_tire_load_ratio{s}": (o["tire_force"] - qs_tire[i]) / qs_tire[i],
             f"force{s}": u[i],
             f"spring_force{s}": o["spring_force"],
             f"damper_force{s}": o["damper_force"],

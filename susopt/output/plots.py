@@ -8,7 +8,7 @@ from __future__ import annotations
 UNITS = {"displacement": ("mm", 1e3), "travel": ("mm", 1e3), "acceleration": ("m/s²", 1.0),
          "tire_load_ratio": ("–", 1.0), "seat_acceleration": ("m/s²", 1.0)}
 TITLES = {"displacement": "displacement", "travel": "suspension travel",
-          "acceleration": "acceleration", "tire_load_ratio": "dynamic tyre load / static load",
+          "acceleration": "acceleration", "tire_load_ratio": "tyre load / static load",
           "seat_acceleration": "seat acceleration"}
 
 

@@ -199,8 +199,9 @@ class Trajectory:
     def state(self, name: str) -> np.ndarray:
         return self.X[self.model.states.index(name)]
 
-    def metrics(self, band: float = _metrics.BAND) -> dict:
-        return _metrics.summary(self, band)
+    def metrics(self, band: float = _metrics.BAND, every: bool = False) -> dict:
+        """:func:`susopt.metrics.registry.summary` (``every``: with the MTVV and crest factor)."""
+        return _metrics.summary(self, band, every)
 
     def frame(self):
         """``t``, every state, the disturbance columns, then the other outputs (pandas DataFrame)."""

@@ -8,7 +8,7 @@ from ...analysis.frequency import FrequencyResponse
 
 PANELS = (("displacement", "displacement", "m"), ("acceleration", "acceleration", "m/s²"),
           ("seat_acceleration", "seat acceleration", "m/s²"), ("travel", "suspension travel", "m"),
-          ("tire_load_ratio", "tyre load ratio", "–"))
+          ("dynamic_tire_load_ratio", "dynamic tyre load ratio", "–"))
 """Plotted roles: (role, quantity, unit of the output)."""
 
 
