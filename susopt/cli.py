@@ -62,14 +62,15 @@ def _table(frame) -> None:
 # -- the adapters: load -> call -> save -> summary -----------------------------------------------
 
 def _simulate(config, out, args) -> int:
-    from .excitation.comfort import labels
     from .jobs.simulate import simulate
     result = simulate(config)
     result.save(out)
     for key, value in result.metrics.items():
         _say(f"{key:>32s}: {value:.6g}")
-    for key, label in labels(result.metrics).items():
-        _say(f"{key:>32s}: {label}")
+    for key in ("comfort", "seat_comfort", "wheel_lift_off"):
+        if key in result.report:
+            value = result.report[key]
+            _say(f"{key:>32s}: {str(value).lower() if isinstance(value, bool) else value}")
     _err(f"wrote {out}: {', '.join(result.files)}")
     return 0
 
@@ -111,8 +112,9 @@ def _tune(config, out, args) -> int:
     result.save(out)
     summary = ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
     if not result.feasible:
-        broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
-                  for m, c in result.constraints.items() if not c["satisfied"]]
+        broken = [f"{m} = {c['value']:.6g} " + (f"> limit {c['limit']:.6g}" if "limit" in c and c["value"] > c["limit"]
+                                                 else f"< lower limit {c['lower_limit']:.6g}")
+                  + f" (tune.constraints.{m})" for m, c in result.constraints.items() if not c["satisfied"]]
         raise SolverError(f"no start satisfies the constraints; best design found: {summary}; violated: "
                           + "; ".join(broken) + f"; written to {out}", "infeasible")
     _err(f"susopt tune: {result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "

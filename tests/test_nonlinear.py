@@ -282,7 +282,7 @@ def test_simulate_cli_reports_static_and_lift_off(write_toml, run_cli, tmp_path)
     assert "linearisation at the static equilibrium" in err and err.count("nonlinear") == 1
     report = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert report["static"]["tire_load"] == pytest.approx(340 * G)
-    assert report["tire_lift_off_time"] > 0 and report["wheel_lift_off"] is False
+    assert report["tire_lift_off_time"] > 0 and report["wheel_lift_off"] is True  # the flag and the time agree
     assert (tmp_path / "out" / "damper.png").is_file()
 
 

@@ -191,7 +191,8 @@ def test_the_tuned_quarter_car_has_both_limits_active(folders):
     """configs/quarter_car.toml: the tuned design sits on the travel and tyre-load limits."""
     folder = folders["tune"]
     limits = json.loads((folder / "result.json").read_text())["constraints"]
-    assert all(abs(c["value"] - c["limit"]) <= report.ACTIVE * c["limit"] for c in limits.values())
+    bound = {k: c["limit"] if "limit" in c else c["lower_limit"] for k, c in limits.items()}  # upper or lower
+    assert all(abs(c["value"] - bound[k]) <= report.ACTIVE * abs(bound[k]) for k, c in limits.items())
     assert parse(folder).rows["limits"] == ["", *["active"] * len(limits)]  # header row, then one per limit
 
 
@@ -263,7 +264,7 @@ def test_warnings_of_the_run_reach_run_json_and_the_report(folders):
     assert any("lift off" in w["message"] and w["category"] == "PhysicsWarning" for w in run["warnings"])
     html = (folders["lift_off"] / report.REPORT).read_text()
     warnings_section = html.split('id="warnings"')[1].split("</section>")[0]
-    assert "PhysicsWarning: max_tire_load_ratio" in warnings_section
+    assert "PhysicsWarning: min_tire_load_ratio" in warnings_section
     sweep = (folders["sweep"] / report.REPORT).read_text().split('id="warnings"')[1].split("</section>")[0]
     assert "settling_time is NaN for 67 of 1,053 designs" in sweep  # read from sweep.json
 

@@ -253,7 +253,7 @@ def test_cli_workers_and_outputs(write_toml, run_cli, tmp_path):
     spec = S.section(config)
     assert list(frame.columns) == spec.plan.names + spec.metrics + ["wheel_lift_off"] and len(frame) == 45
     np.testing.assert_array_equal(frame[spec.plan.names].to_numpy(), spec.plan.rows(0, 45))
-    assert (frame["wheel_lift_off"] == (frame["max_tire_load_ratio"] > 1)).all()
+    assert (frame["wheel_lift_off"] == (frame["min_tire_load_ratio"] <= 0)).all()
     code, _, err = run_cli("sweep", path, "--workers", "1")
     assert code == 0, err
     assert (tmp_path / "out" / "sweep.csv").read_bytes() == first
@@ -536,7 +536,7 @@ def test_scenarios_give_one_column_set_each_and_the_aggregate(write_toml, aggreg
         f"[sweep.variables]\n{vars_}\n"
     result = S.sweep(load(write_toml(text)), workers=1)
     frame = result.to_frame()
-    metrics = ["peak_displacement", "max_suspension_travel", "max_tire_load_ratio"]
+    metrics = ["peak_displacement", "max_suspension_travel", "min_tire_load_ratio"]
     per = {}
     for name, mass, road in [("driver_only", 250.0, "speed = 10.0"), ("laden_fast", 400.0, "speed = 20.0\nheight = 0.04")]:
         single = base.replace("tire_damping = 50.0", f"tire_damping = 50.0\nsprung_mass = {mass}").replace(
@@ -547,6 +547,8 @@ def test_scenarios_give_one_column_set_each_and_the_aggregate(write_toml, aggreg
         np.testing.assert_array_equal(frame[[f"{name}.{m}" for m in metrics]].to_numpy(), per[name])
     expect = (np.maximum(per["driver_only"], per["laden_fast"]) if aggregate == "worst"
               else 0.25 * per["driver_only"] + 0.75 * per["laden_fast"])
+    if aggregate == "worst":  # the worst of a minimum is the smallest
+        expect[:, 2] = np.minimum(per["driver_only"][:, 2], per["laden_fast"][:, 2])
     np.testing.assert_allclose(frame[metrics].to_numpy(), expect, rtol=1e-15)
     travel = np.maximum(per["driver_only"][:, 1], per["laden_fast"][:, 1])
     np.testing.assert_array_equal(frame["feasible"], travel <= 0.05)  # the limit holds in every scenario
@@ -636,7 +638,7 @@ def test_stationary_and_time_metrics_together(write_toml):
     config = load(write_toml(ISO + sweep_table("grid", "damping = { values = [800.0, 2000.0, 4000.0] }",
                                                f"metrics = {keys}")))
     frame = S.sweep(config, workers=1).to_frame()
-    assert list(frame.columns) == ["damping", *keys, "max_tire_load_ratio", "wheel_lift_off"]
+    assert list(frame.columns) == ["damping", *keys, "min_tire_load_ratio", "wheel_lift_off"]
     # a 2 s seeded road against the exact stationary value: the same order of magnitude
     ratio = frame["rms_acceleration"] / frame["stationary_rms_acceleration"]
     assert ((ratio > 0.3) & (ratio < 3)).all()

@@ -223,23 +223,32 @@ max_suspension_travel = 0.01
 
 
 def test_default_config_cli(run_cli, tmp_path, sim, config):
-    """The shipped [tune]: both limits active, an interior optimum (not on a
-    bound), outputs written, numbers those of a plain re-simulation."""
+    """The shipped [tune] (comfort by the VDV plus body control by the
+    settling time, under road-holding and travel limits): every start ends
+    optimal, an interior optimum (not on a bound) with the tyre-load limit
+    active, comfort better than the baseline in every comfort metric, outputs
+    written, numbers those of a plain re-simulation."""
     code, _, err = run_cli("tune", "configs/quarter_car.toml")
     assert code == 0, err
     assert err.count("start ") == 3
     out = tmp_path / "out"
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "optimal"
+    assert [s["status"] for s in result["starts"]] == ["Solve_Succeeded"] * 3
     for key in ("variables", "baseline", "tuned", "objective", "solver", "constraints"):
         assert key in result
     v = result["variables"]
     for name, (lo, hi) in BOX.items():
         assert lo * 1.01 < v[name] < hi * 0.99
-    tuned = sim.run({**config.params, **v}).metrics()
+    tuned = sim.run({**config.params, **v}).metrics(config.band)
     for metric, c in result["constraints"].items():
-        assert c["satisfied"] and c["value"] == tuned[metric] and c["value"] >= c["limit"] * (1 - 1e-4)
+        assert c["satisfied"] and c["value"] == tuned[metric]
+    tyre = result["constraints"]["min_tire_load_ratio"]
+    assert tyre["lower_limit"] == 0.3 and tyre["value"] == pytest.approx(0.3, rel=1e-6)  # active
     assert result["objective"]["tuned"] < result["objective"]["baseline"]
+    for metric in ("vdv_weighted_acceleration", "mtvv_weighted_acceleration", "rms_weighted_acceleration",
+                   "peak_acceleration"):
+        assert result["tuned"][metric] < 0.92 * result["baseline"][metric], metric
     frame = pd.read_csv(out / "trajectory.csv")
     assert {"t", "baseline.body_displacement", "tuned.body_displacement", "tuned.suspension_travel"} <= set(frame)
     assert np.abs(frame["tuned.body_displacement"].abs().max() - tuned["peak_displacement"]) < 1e-15
@@ -254,9 +263,9 @@ def test_pareto_front(run_cli, tmp_path, write_toml):
     assert code == 0, err
     front = pd.read_csv(tmp_path / "out" / "pareto.csv")
     assert len(front) == 4 and front["feasible"].all()
-    assert np.all(np.diff(front["max_tire_load_ratio"]) < 0)
+    assert np.all(np.diff(front["max_dynamic_tire_load_ratio"]) < 0)
     assert np.all(np.diff(front["rms_acceleration"]) > -1e-9)
-    assert np.all(front["max_tire_load_ratio"] <= front["epsilon"] * (1 + 1e-6))
+    assert np.all(front["max_dynamic_tire_load_ratio"] <= front["epsilon"] * (1 + 1e-6))
     assert (tmp_path / "out" / "pareto.png").stat().st_size > 10000
 
 

@@ -35,7 +35,7 @@ def test_path_and_config_agree(result, tmp_path):
     out = result.save(tmp_path / "out")
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["comparison.png", "report.html",
                                                                                  "result.json", "run.json",
-                                                                                 "trajectory.csv"]
+                                                                                 "trajectory.csv", "tuned.toml"]
     saved = json.loads((out / "result.json").read_text())
     assert saved["units"]["damping"] == "N s/m" and saved["units"]["peak_displacement"] == "m"
     assert saved["units"]["objective"] == "m"

@@ -18,6 +18,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from susopt.metrics.limits import Limit
+
 import susopt
 from susopt import cli
 from susopt.controllers import LQR, MPC, ClosedLoop, skyhook
@@ -159,7 +161,7 @@ def test_interior_optimum_of_weighted_objective(config, plain):
 
 
 def test_force_limit_constraint_feasible_on_resimulation(config, plain):
-    spec = dataclasses.replace(tune_spec.section(config), constraints={"max_force": 800.0}, starts=1, samples=25)
+    spec = dataclasses.replace(tune_spec.section(config), constraints={"max_force": Limit(upper=800.0)}, starts=1, samples=25)
     result = tuning.tune(config, spec=spec)
     again = plain(result.variables[GAIN])
     assert result.feasible and result.status == "optimal"

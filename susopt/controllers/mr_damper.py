@@ -28,12 +28,17 @@ clipped to [0, i_max] where F_d · v < 0, else i = 0.
 
 A damper identified by ``susopt identify`` (:mod:`susopt.jobs.identify`) is
 read from the ``[damper]`` table of its params.toml (:func:`identified_damper`,
-keys :data:`susopt.models.dampers.DAMPER_KEYS`).
+keys :data:`susopt.models.dampers.DAMPER_KEYS`); the controller then says
+which model it uses (``identified``: e.g. "the Bingham equivalent of the
+identified Spencer model, RMSE 168.0 N against it on the fit record", with
+the file), in a notice when it is built and in ``susopt control``'s summary,
+which also says when that damper makes the car worse than the passive one.
 """
 
 from __future__ import annotations
 
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,7 +46,7 @@ import casadi as ca
 import numpy as np
 
 from ..config.schema import Key, fraction, nonnegative, positive
-from ..errors import ConfigError
+from ..errors import ConfigError, SusoptWarning, printable
 from ..models.dampers import DAMPER_KEYS, bingham_coil, bingham_force, coil_after
 from .base import Actuator, Controller
 from .kinds import REPLACES, register, replaces
@@ -78,9 +83,12 @@ class MRSkyhook(Controller):
     kind = "mr_damper"
 
     def __init__(self, name=None, dt=0.001, sky_gain=3000.0, ground_gain=0.0, alpha=1.0, eta=190.0,
-                 damper: MRDamper | None = None, replaces=()):
+                 damper: MRDamper | None = None, replaces=(), identified: str | None = None):
         super().__init__(name, dt, damper or MRDamper(), replaces=replaces)
         self.sky_gain, self.ground_gain, self.alpha, self.eta = map(float, (sky_gain, ground_gain, alpha, eta))
+        self.identified = identified
+        """The damper model used when it comes from an identification (what it
+        is, its fit error, the file), else None."""
 
     @property
     def n_state(self):
@@ -109,9 +117,11 @@ _DAMPER = {"c0_a": ("N s/m", "viscous coefficient at 0 A"), "c0_b": ("N s/(m A)"
            "i_max": ("A", "largest coil current"), "v_ref": ("m/s", "velocity scale of the smoothed Coulomb term")}
 
 
-def identified_damper(table) -> dict:
-    """Damper keys of the params.toml named by ``table``'s ``params`` key
-    (path relative to the config file), for :class:`MRDamper`."""
+def identified_damper(table) -> tuple[dict, str]:
+    """(damper keys, what the damper is) of the params.toml named by
+    ``table``'s ``params`` key (path relative to the config file), for
+    :class:`MRDamper`: the keys of its ``[damper]`` table, and its
+    ``source`` (the model of the fit and its error) with the file's name."""
     name = table.get("params", kind="str")
     path = Path(table.file).parent / name
     try:
@@ -131,16 +141,22 @@ def identified_damper(table) -> dict:
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value) or value < 0:
             raise ConfigError(path, f"damper.{key}", f"must be a finite number >= 0, got {value!r}")
         out[key] = float(value)
-    return out
+    source = damper.get("source")
+    what = printable(source) if isinstance(source, str) else "an identified damper"
+    return out, f"{what} ({path})"
 
 
 def _build(name, values, table, context):
+    identified = None
     if values.get("params"):  # a damper identified by `susopt identify`: its params.toml
-        values = {**values, **{k: v for k, v in identified_damper(table).items() if k not in table}}
+        keys, identified = identified_damper(table)
+        values = {**values, **{k: v for k, v in keys.items() if k not in table}}
+        warnings.warn(f"controllers.{name}: the damper is {identified}; its command is the coil input of the "
+                      "record", SusoptWarning, stacklevel=2)
     damper = MRDamper(**{k: values[k] for k in _DAMPER})
     return MRSkyhook(name, values["dt"], sky_gain=values["sky_gain"], ground_gain=values["ground_gain"],
                      alpha=values["alpha"], eta=values["eta"], damper=damper,
-                     replaces=replaces(table, values, context))
+                     replaces=replaces(table, values, context), identified=identified)
 
 
 register("mr_damper", "MR damper (Bingham model) driven by a hybrid sky/groundhook force request", 0.001,

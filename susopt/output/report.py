@@ -440,12 +440,12 @@ def _simulate(folder: _Folder, page: _Page):
     page.add("metrics", "Response metrics", settings,
              _table(["metric", "value", "unit"], _value_rows(m, units, numbers, src), "values"))
     if comfort:
-        page.add("comfort", "Comfort (ISO 2631-1 labels of the weighted rms acceleration)",
+        page.add("comfort", "Comfort (ISO 2631-1: the weighted rms label where the basic method applies)",
                  _table(["where", "label"], [[_cell(_label(k.removesuffix("comfort").rstrip("_")) or "body"), _cell(v)]
                                             for k, v in comfort.items()]))
     if m.get("wheel_lift_off") and folder.json(RUN) is None:  # else run.json holds the warning simulate raised
-        page.notes.append("the tyre load ratio exceeds 1: the linear tyre pulls the wheel to the road "
-                          "(a real wheel would lift off)")
+        page.notes.append("a wheel leaves the road (min_tire_load_ratio <= 0): see tire_lift_off_time where lift-off "
+                          "is modelled; a linear tyre pulls the wheel to the road instead")
     _modes(page, m.get("modes"), src)
     if m.get("static"):
         page.add("static", "Static equilibrium",
@@ -470,30 +470,50 @@ def _modes(page: _Page, modes, source: tuple):
 
 # -- tune ----------------------------------------------------------------------------------
 
-def _limit_status(value, limit, satisfied=None) -> tuple[str, str]:
-    """(text, row class) of an upper limit: violated, active (within :data:`ACTIVE`) or met."""
-    if value is None or limit is None:
+def _limit_status(value, limit, satisfied=None, lower=None) -> tuple[str, str]:
+    """(text, row class) of an upper ``limit`` and/or a ``lower`` one:
+    violated, active (within :data:`ACTIVE`) or met."""
+    bounds = [b for b in (limit, lower) if b is not None]
+    if value is None or not bounds:
         return "–", ""
-    if satisfied is False or (satisfied is None and value > limit * (1 + ACTIVE)):
+    outside = ((limit is not None and value > limit * (1 + ACTIVE))
+               or (lower is not None and value < lower - ACTIVE * abs(lower)))
+    if satisfied is False or (satisfied is None and outside):
         return "violated", "violated"
-    if abs(limit - value) <= ACTIVE * abs(limit):
+    if any(abs(b - value) <= ACTIVE * abs(b) for b in bounds):
         return "active", "active"
     return "met", ""
 
 
+def _limit_cells(lower, upper, source: tuple, factor: float, upper_key="limit", lower_key="lower_limit") -> list:
+    """The lower- and upper-limit cells (a dash for an open side); a key None:
+    the limit is the number at ``source`` itself."""
+    def cell(value, key):
+        if value is None:
+            return _cell("\u2013", "num")
+        return _num(value, source if key is None else (*source, key), factor)
+    return [cell(lower, lower_key), cell(upper, upper_key)]
+
+
+def _margin(lower, upper, value) -> str:
+    """The relative distance (%) to the nearest limit, negative beyond it."""
+    if value is None:
+        return "–"
+    parts = ([(upper - value) / abs(upper)] if upper else []) + ([(value - lower) / abs(lower)] if lower else [])
+    return f"{100 * min(parts):.2f} %".replace("-", "\u2212") if parts else "–"
+
+
 def _limit_row(name, c: dict, units: dict, source: tuple, extra: list | None = None):
-    shown, factor = scale(units.get(name), [c.get("limit"), c.get("value")])
-    text, cls = _limit_status(c.get("value"), c.get("limit"), c.get("satisfied"))
-    margin = "–"
-    if c.get("limit") and c.get("value") is not None:
-        margin = f"{100 * (c['limit'] - c['value']) / abs(c['limit']):.2f} %".replace("-", "\u2212")
-    cells = [_cell(_label(name)), *(extra or []), _num(c.get("limit"), (*source, "limit"), factor),
-             _num(c.get("value"), (*source, "value"), factor), _cell(shown, "unit"), _raw(margin, "num"),
-             _raw(_badge(text, cls or "good"))]
+    lower, upper = c.get("lower_limit"), c.get("limit")
+    shown, factor = scale(units.get(name), [upper if upper is not None else lower, c.get("value")])
+    text, cls = _limit_status(c.get("value"), upper, c.get("satisfied"), lower)
+    cells = [_cell(_label(name)), *(extra or []), *_limit_cells(lower, upper, source, factor),
+             _num(c.get("value"), (*source, "value"), factor), _cell(shown, "unit"),
+             _raw(_margin(lower, upper, c.get("value")), "num"), _raw(_badge(text, cls or "good"))]
     return cells, cls
 
 
-_LIMIT_HEAD = ["limit", "value at the design", "unit", "margin", "status"]
+_LIMIT_HEAD = ["lower limit", "upper limit", "value at the design", "unit", "margin", "status"]
 
 
 def _tune(folder: _Folder, page: _Page):
@@ -517,11 +537,13 @@ def _tune(folder: _Folder, page: _Page):
         limit_rows = [_limit_row(k, c, units, ("result.json", "constraints", k),
                                  [_cell(c.get("scenario", "–"))] if scen else None)
                       for k, c in constraints.items()]
-        page.add("limits", "Limits (upper bounds on the tuned design)",
+        page.add("limits", "Limits on the tuned design",
                  _table(["metric", *(["scenario (nearest its limit)"] if scen else []), *_LIMIT_HEAD], limit_rows),
                  f'<p class="note">active: within {ACTIVE:g} (relative) of the limit.</p>')
-        page.notes += [f"the design violates the limit on {k}: {c.get('value'):.4g} > {c.get('limit'):.4g} "
-                       f"{units.get(k, '')}".rstrip() for k, c in constraints.items() if c.get("satisfied") is False]
+        page.notes += [f"the design violates the limit on {k}: {c.get('value'):.4g} "
+                       + (f"> {c['limit']:.4g}" if c.get("limit") is not None and c.get("value") > c["limit"]
+                          else f"< {c.get('lower_limit'):.4g}") + f" {units.get(k, '')}".rstrip()
+                       for k, c in constraints.items() if c.get("satisfied") is False]
     if r.get("scenarios"):
         _tune_scenarios(page, r)
     if r.get("pareto"):
@@ -556,7 +578,8 @@ def _tune_metrics(r: dict) -> str:
         role = " ".join(_badge(name, "info") for name, on in (("objective", k in terms), ("limit", k in limits)) if on)
         cls = ""
         if k in limits:
-            cls = _limit_status(limits[k]["value"], limits[k]["limit"], limits[k].get("satisfied"))[1]
+            cls = _limit_status(limits[k]["value"], limits[k].get("limit"), limits[k].get("satisfied"),
+                                limits[k].get("lower_limit"))[1]
         rows.append(([_cell(_label(k)), _raw(role), _num(base[k], ("result.json", "baseline", k), factor),
                       _num(tuned.get(k), ("result.json", "tuned", k), factor), _cell(shown, "unit"),
                       _change(base[k], tuned.get(k))], cls))
@@ -685,15 +708,19 @@ def _sweep_facts(s: dict) -> str:
 def _sweep_limits(s: dict, columns: dict) -> str:
     rows = []
     for k, limit in s["constraints"].items():
-        shown, factor = scale(s["units"].get(k), [limit])
-        meeting = sum(1 for x in columns.get(k, []) if x <= limit)
+        lower, upper = (limit.get("min"), limit.get("max")) if isinstance(limit, dict) else (None, limit)
+        shown, factor = scale(s["units"].get(k), [upper if upper is not None else lower])
+        meeting = sum(1 for x in columns.get(k, []) if (upper is None or x <= upper) and (lower is None or x >= lower))
         best = (s.get("best") or {}).get(k)
-        text, cls = _limit_status(best, limit)
-        rows.append(([_cell(_label(k)), _num(limit, ("sweep.json", "constraints", k), factor), _cell(shown, "unit"),
+        text, cls = _limit_status(best, upper, lower=lower)
+        source = ("sweep.json", "constraints", k)
+        cells = (_limit_cells(lower, upper, source, factor, "max", "min") if isinstance(limit, dict)
+                 else _limit_cells(None, upper, source, factor, None))
+        rows.append(([_cell(_label(k)), *cells, _cell(shown, "unit"),
                       _raw(number(meeting), "num"), _num(best, ("sweep.json", "best", k), factor),
                       _raw(_badge(text, cls or "good"))],
                      cls))
-    return _table(["metric", "limit", "unit", "designs within it", "best design", "status at the best design"], rows)
+    return _table(["metric", "lower limit", "upper limit", "unit", "designs within it", "best design", "status at the best design"], rows)
 
 
 def _best_designs(page: _Page, s: dict, folder: _Folder):
@@ -792,6 +819,7 @@ def _control(folder: _Folder, page: _Page):
                       for n, v in (c.get("iteration_limited_solves") or {}).items())])
     page.add("controllers", "Controllers in closed loop", status,
              _table(["metric", "unit", *ctrls], rows, "values wide"))
+    page.notes += [note for note in c.get("notes", []) if note not in page.notes]
     limit_rows = []
     for n, limits in (c.get("limits") or {}).items():
         for k, limit in limits.items():

@@ -43,6 +43,34 @@ def metrics_frame(results, band: float | None = None):
     return frame
 
 
+COMPARED = ("peak_acceleration", "rms_weighted_acceleration", "vdv_weighted_acceleration")
+"""Metrics in which a rig-identified damper is compared with the passive car."""
+
+
+def identified_models(results) -> list[str]:
+    """What the controllers with a rig-identified damper (``identified``) use, one line each."""
+    return [f"{r.controller.name}: the damper is {r.controller.identified}" for r in results
+            if getattr(r.controller, "identified", None) is not None]
+
+
+def worse_than_passive(results, frame) -> list[str]:
+    """Where a rig-identified damper makes the car worse than the first
+    passive controller in a metric of :data:`COMPARED`, one line per controller."""
+    passive = frame.index[frame["kind"] == "passive"]
+    if not len(passive):
+        return []
+    base, name, notes = frame.loc[passive[0]], frame.loc[passive[0], "controller"], []
+    for i, r in enumerate(results):
+        if getattr(r.controller, "identified", None) is None:
+            continue
+        worse = [f"{m} {frame.loc[i, m]:.3g} against {base[m]:.3g} {units()[m]}" for m in COMPARED
+                 if m in frame and frame.loc[i, m] > base[m]]
+        if worse:
+            notes.append(f"{r.controller.name}: the rig-identified damper makes the car worse than the passive "
+                         f"{name!r}: " + ", ".join(worse))
+    return notes
+
+
 def held_commands(result) -> np.ndarray:
     """Commands held on the simulation grid (n_u × (N+1))."""
     n = result.trajectory.t.size
@@ -84,7 +112,9 @@ class ControlResult(Result):
     ``runs``: one :class:`susopt.controllers.ClosedLoopRun` per controller;
     ``metrics``: the metrics frame (one row per controller); ``status``:
     "solved" or the first failed QP status; ``failed``: (controller, status)
-    of every failed QP solve; ``name``: a label for titles.
+    of every failed QP solve; ``name``: a label for titles; ``notes``: the
+    damper models of rig-identified dampers (:func:`identified_models`) and
+    ``worse``, where they do worse than the passive car (:func:`worse_than_passive`).
     """
 
     command = "control"
@@ -94,6 +124,8 @@ class ControlResult(Result):
         self.metrics = metrics_frame(self.runs, band)
         self.failed = failures(self.runs)
         self.status = "solved" if not self.failed else self.failed[0][1]
+        self.worse = worse_than_passive(self.runs, self.metrics)
+        self.notes = identified_models(self.runs) + self.worse
 
     def to_frame(self):
         """The trajectories (columns as in ``trajectories.csv``)."""
@@ -111,7 +143,7 @@ class ControlResult(Result):
                 "controllers": {row["controller"]: {k: v for k, v in row.items() if k != "controller"}
                                 for row in rows},
                 "limits": {r.controller.name: limits(r.controller) for r in self.runs},
-                "failed_solves": len(self.failed),
+                "failed_solves": len(self.failed), "notes": self.notes,
                 "iteration_limited_solves": {r.controller.name: sum(s == "maximum iterations reached" for s in
                                                                     getattr(r.controller, "statuses", []))
                                              for r in self.runs if r.controller.optimisation},

@@ -8,8 +8,11 @@
 
 from __future__ import annotations
 
+import warnings
+
 from ...config import load
 from ...controllers import ClosedLoop, ClosedLoopRun, section
+from ...errors import PhysicsWarning
 from .result import ControlResult
 
 
@@ -26,4 +29,7 @@ def control(config, controllers=None) -> ControlResult:
     a dict of tables or a loaded config; or ``controllers``, a list of
     :class:`~susopt.controllers.Controller`) in closed loop on its road. Writes nothing."""
     config = load(config)
-    return ControlResult(closed_loops(config, controllers), config.band, config.name)
+    result = ControlResult(closed_loops(config, controllers), config.band, config.name)
+    for note in result.worse:
+        warnings.warn(note, PhysicsWarning, stacklevel=2)
+    return result

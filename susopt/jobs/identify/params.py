@@ -16,6 +16,8 @@ absorbed in the vehicle's static equilibrium.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from ...errors import printable
@@ -63,4 +65,5 @@ def toml_text(result) -> str:
                   f"# ({result.damper['source']}; command = coil input in V, force offset f0 not used)",
                   "[damper]"]
         lines += [f"{k} = {_number(result.damper[k])}" for k in DAMPER_KEYS]
+        lines.append(f"source = {json.dumps(printable(result.damper['source']))}  # named by `susopt control`")
     return "\n".join(lines) + "\n"

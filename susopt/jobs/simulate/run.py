@@ -17,16 +17,16 @@ def simulate(config) -> SimulateResult:
     config = load(config)
     sim = config.simulation()
     traj = sim.run(config.params)
-    values = traj.metrics(config.band)
+    values = traj.metrics(config.band, every=True)
     steady = stationary.report(config.model, config.params, config.excitation)
     values.update(steady)
     report = {
         "name": config.name, "model": config.model.kind, "params": config.params,
         "excitation": config.excitation.kind, "t_end": float(sim.t[-1]), "dt": sim.dt,
         "method": sim.method, "stability_limit_dt": sim.stability_limit(config.params),
-        **values, **comfort.labels(values),
+        **values, **comfort.labels(values, sim.dt * len(sim.t)),
         "modes": [m.as_dict() for m in config.model.modes(config.params)],
-        "wheel_lift_off": metrics.wheel_lift_off(values, config.model),
+        "wheel_lift_off": metrics.wheel_lift_off(values),
         "units": {**{k: metrics.unit(k) for k in values}, **{k: stationary.UNITS[k] for k in steady},
                   "t_end": "s", "dt": "s", "stability_limit_dt": "s",
                   "params": {q.name: q.unit for q in config.model.params},
@@ -36,7 +36,16 @@ def simulate(config) -> SimulateResult:
         report["static"] = config.model.static_report
         report["units"]["static"] = {"spring_compression": "m", "tire_load": "N"}
     if report["wheel_lift_off"]:
-        warnings.warn(f"max_tire_load_ratio = {values['max_tire_load_ratio']:.3g} > 1: the linear tyre "
-                      "pulls the wheel to the road (tension); the real wheel would lift off "
-                      "(set [model.tire] lift_off = true)", PhysicsWarning, stacklevel=2)
+        warnings.warn(_lift_off_notice(values, config.model), PhysicsWarning, stacklevel=2)
     return SimulateResult(config, traj, values, report)
+
+
+def _lift_off_notice(values: dict, model) -> str:
+    """The notice of a wheel that leaves the road: with lift-off modelled for
+    how long, else that the linear tyre holds the wheel down by tension."""
+    ratio = f"min_tire_load_ratio = {values['min_tire_load_ratio']:.3g}"
+    if "tire_force" in model.roles:
+        return (f"a wheel leaves the road for {values['tire_lift_off_time']:.4g} s (tire_lift_off_time; "
+                f"{ratio}: the tyre force is 0 while airborne)")
+    return (f"{ratio} <= 0: the linear tyre pulls the wheel to the road (tension); the real wheel would lift "
+            "off (set [model.tire] lift_off = true)")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...metrics.registry import LIFT_OFF
 from ...output import folder as io
 
 _SCALE = {"m": ("mm", 1e3)}
@@ -45,10 +46,11 @@ def _var_label(result, name: str) -> str:
 def _limits(result, metric: str):
     """(value, style, label) lines to draw on a metric's axis."""
     lines = []
-    if metric in result.spec.constraints:
-        lines.append((result.spec.constraints[metric], LIMIT_STYLE, "limit"))
-    if metric == "max_tire_load_ratio":
-        lines.append((1.0, LIFT_STYLE, "wheel lift-off"))
+    limit = result.spec.constraints.get(metric)
+    if limit is not None:
+        lines += [(value, LIMIT_STYLE, "limit") for value in (limit.lower, limit.upper) if value is not None]
+    if metric == LIFT_OFF:
+        lines.append((0.0, LIFT_STYLE, "wheel lift-off"))
     return lines
 
 

@@ -92,7 +92,8 @@ class SweepResult(Result):
                 "resumed_chunks": self.resumed_chunks, "computed": self.computed, "elapsed_s": self.elapsed,
                 "designs_per_s": self.rate, "workers": self.workers, "scheduler": self.scheduler,
                 "lanes": self.lanes, "columns": self.columns, "best_metric": spec.best,
-                "constraints": spec.constraints, "best": self.best or None, **counts,
+                "constraints": {m: limit.as_json() for m, limit in spec.constraints.items()},
+                "best": self.best or None, **counts,
                 "scenarios": [{"name": s.name, "weight": s.weight, "params": s.params, "road": s.road}
                               for s in spec.scenarios], "aggregate": spec.aggregate if spec.scenarios else None,
                 "nan": self.nan, "units": units}

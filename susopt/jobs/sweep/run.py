@@ -2,7 +2,7 @@
 
 The [sweep] table (:mod:`susopt.jobs.sweep.spec`) names a sampling plan
 (``susopt.analysis.sampling``), the swept model parameters and road keys, the metrics
-to record, upper limits on them and the scenarios. :func:`sweep`
+to record, limits on them and the scenarios. :func:`sweep`
 
 1. gets the plan already checked by :func:`susopt.jobs.sweep.spec.parse` (memory
    and work budgets, the integrator's stability at every design, the road
@@ -84,11 +84,13 @@ def sobol_table(values: np.ndarray, spec: SweepSpec) -> dict[str, np.ndarray]:
 
 def aggregate(spec: SweepSpec, values: np.ndarray) -> np.ndarray:
     """Values (scenarios, designs, metrics) combined over the scenarios:
-    ``worst`` the largest (NaN if any is NaN), ``mean`` the weighted mean."""
+    ``worst`` the worst by the metric's form (the largest, NaN if any is NaN;
+    the smallest of a minimum), ``mean`` the weighted mean."""
     if len(values) == 1:
         return values[0]
     if spec.aggregate == "worst":
-        return values.max(axis=0)
+        return np.stack([_metrics.worst(_metrics.REGISTRY[m], values[..., j]) for j, m in enumerate(spec.metrics)],
+                        axis=-1)
     w = np.array([s.weight for s in spec.scenarios])
     return np.tensordot(w / w.sum(), values, axes=1)
 
@@ -102,10 +104,10 @@ def _finish(spec: SweepSpec, values: np.ndarray, rows: np.ndarray):
     columns = [rows, agg] + ([np.hstack(list(values))] if spec.scenarios else [])
     with np.errstate(invalid="ignore"):
         if spec.lift_off:
-            columns.append((values[..., spec.metrics.index(LIFT_OFF)] > 1.0).any(axis=0)[:, None])
+            columns.append(_metrics.lifts_off(values[..., spec.metrics.index(LIFT_OFF)]).any(axis=0)[:, None])
         feasible = np.ones(agg.shape[0], bool)
         for metric, limit in spec.constraints.items():
-            feasible &= (values[..., spec.metrics.index(metric)] <= limit).all(axis=0)
+            feasible &= limit.holds(values[..., spec.metrics.index(metric)]).all(axis=0)
     if spec.constraints:
         columns.append(feasible[:, None])
     table = np.hstack([c.astype(float) for c in columns])

@@ -30,11 +30,12 @@ from ...analysis.sampling import (
 from ...config import budget
 from ...config.excitation import FIELDS, ROAD_SCHEMAS
 from ...config.scenarios import Scenario, declare as declare_scenarios, parse as parse_scenarios
-from ...config.schema import SCHEMAS, Derived, Key, Table, interval, join_dotted, positive, register
+from ...config.schema import SCHEMAS, Derived, Key, Table, interval, join_dotted, register
 from ...errors import ConfigError, hint
 from ...kernels.batch import unstable_designs
 from ...kernels.streaming import recorded_outputs
-from ...metrics import registry as _metrics
+from ...metrics import limits, registry as _metrics
+from ...metrics.limits import Limit
 from ...sim.integrate import LABELS
 
 WORK_BUDGET = 2e12
@@ -44,8 +45,8 @@ outputs): about three hours of the kernel on two cores."""
 AGGREGATES = ("worst", "mean")
 """How scenario values combine: the largest (NaN if any is NaN) or the weighted mean."""
 
-LIFT_OFF = "max_tire_load_ratio"
-"""The metric whose value above 1 means a wheel leaves the road (flagged in ``wheel_lift_off``)."""
+LIFT_OFF = _metrics.LIFT_OFF
+"""The metric whose value <= 0 means a wheel leaves the road (flagged in ``wheel_lift_off``)."""
 
 
 # -- config ---------------------------------------------------------------------------------
@@ -60,10 +61,10 @@ SWEEP = register(
     Key("method", "str", "grid", doc="grid: full factorial (the last variable fastest); oat: each variable "
         "through its values, the others at the config's; lhs: Latin hypercube; sobol: Saltelli's A, B, AB_i "
         "blocks of a scrambled Sobol sequence", choices=METHODS),
-    Key("metrics", "list[str]", Derived("every metric of the model and road"),
+    Key("metrics", "list[str]", Derived("every metric of the model and road but the MTVV (recorded when listed)"),
         doc="metric keys to record ([Metrics](metrics.md)); on an ISO 8608 road also the stationary ones"),
     Key("variables", "table", doc="the swept quantities"),
-    Key("constraints", "table", None, doc="upper limits: the best design satisfies them (in every scenario)"),
+    Key("constraints", "table", None, doc="limits on metrics: the best design satisfies them (in every scenario)"),
     Key("chunk", "int", 1024, doc="designs per checkpoint part (the resume granularity)",
         check=interval(1, 1_000_000, "in 1 .. 1000000")),
     Key("samples", "int", Derived(", ".join(f"{n} ({m})" for m, n in SAMPLES.items())),
@@ -89,8 +90,13 @@ register("sweep.variables.<variable>", "One swept quantity: {min, max} (lhs, sob
              check=interval(2, MAX_AXIS, f"in 2 .. {MAX_AXIS:.0e} (the sweep's memory and work budgets)")),
          Key("spacing", "str", "linear", doc="grid, oat: linear or logarithmic (min > 0) spacing",
              choices=("linear", "log")))
-register("sweep.constraints", "Upper limits: metric = limit; a design is feasible when every limit holds.",
-         entries=Key("<metric>", unit="the metric's", doc="upper limit on a metric of the sweep", check=positive))
+register("sweep.constraints", "Limits: metric = upper limit, or { min, max }; a design is feasible when every "
+         "limit holds.",
+         entries=Key("<metric>", "float|table", unit="the metric's", doc="upper limit on a metric of the sweep (> 0), or a table "
+                     "{ min = lower, max = upper } with either or both"))
+register("sweep.constraints.<metric>", "Both sides of a limit, either may be left out.",
+         Key("min", "float", None, unit="the metric's", doc="lower limit"),
+         Key("max", "float", None, unit="the metric's", doc="upper limit (> 0, above min)"))
 declare_scenarios("sweep", "One design case of the sweep: its parameters and road; its values are the "
                   "SCENARIO.METRIC columns, their aggregate the plain metric columns.")
 
@@ -99,9 +105,9 @@ declare_scenarios("sweep", "One design case of the sweep: its parameters and roa
 class SweepSpec:
     """The validated [sweep] table.
 
-    ``metrics`` the recorded metric keys (``max_tire_load_ratio`` added for
-    vehicle models, for the lift-off flag); ``constraints`` metric -> upper
-    limit (the best design must satisfy them); ``chunk`` designs per
+    ``metrics`` the recorded metric keys (``min_tire_load_ratio`` added for
+    vehicle models, for the lift-off flag); ``constraints`` metric ->
+    :class:`susopt.metrics.limits.Limit` (the best design must satisfy them); ``chunk`` designs per
     checkpoint part; ``samples`` points (lhs) or base rows (sobol: samples ·
     (d + 2) designs; 0 for grid and oat); ``best`` the metric minimised by the marked design;
     ``sensitivity_step`` the relative step δ of the central differences in
@@ -117,7 +123,7 @@ class SweepSpec:
     seed: int = SWEEP.key("seed").default
     best: str = ""
     sensitivity_step: float = SWEEP.key("sensitivity_step").default
-    constraints: dict[str, float] = field(default_factory=dict)
+    constraints: dict[str, Limit] = field(default_factory=dict)
     scenarios: list[Scenario] = field(default_factory=list)
     aggregate: str = SWEEP.key("aggregate").default
 
@@ -167,11 +173,13 @@ class SweepSpec:
                 "scenarios": [[s.name, s.params, s.road] for s in self.scenarios]}
 
 
-def available_metrics(model, excitation, params=None) -> list[str]:
-    """The metric keys a sweep of ``model`` under ``excitation`` can record:
-    the time-domain ones and, on an ISO 8608 road, the stationary ones
-    (``susopt.analysis.stationary``: exact, no simulation)."""
-    keys = _metrics.available(model, excitation.kind)
+def available_metrics(model, excitation, params=None, every: bool = False) -> list[str]:
+    """The metric keys a sweep of ``model`` under ``excitation`` records
+    without a ``metrics`` list: the time-domain ones and, on an ISO 8608
+    road, the stationary ones (``susopt.analysis.stationary``: exact, no
+    simulation). ``every``: also those recorded only when listed (MTVV,
+    crest factor: :attr:`susopt.metrics.forms.Form.summarised`)."""
+    keys = _metrics.available(model, excitation.kind, every)
     if excitation.kind == "iso8608":
         from ...analysis import stationary
         keys += stationary.available(model, params)
@@ -191,8 +199,8 @@ def parse(table: Table, config) -> SweepSpec:
     """Validate the [sweep] table (:data:`SWEEP`), then the plan against the
     budgets and the integrator's stability at every design."""
     method = SWEEP.key("method").read(table)
-    available = available_metrics(config.model, config.excitation, config.params)
-    metrics = _metric_list(table, config, available)
+    available = available_metrics(config.model, config.excitation, config.params, every=True)
+    metrics = _metric_list(table, config, available_metrics(config.model, config.excitation, config.params), available)
     vtable = _variables_table(table, config)
     ranged = method in ("lhs", "sobol")
     variables = [_variable(vtable.table(name), name, _key(vtable, name, config), ranged) for name in list(vtable.data)]
@@ -202,7 +210,7 @@ def parse(table: Table, config) -> SweepSpec:
     for name in list(ctable.data):
         if name not in available:
             raise ctable.error(name, f"not a metric of this sweep{hint(name, available, 'available')}")
-        constraints[name] = SCHEMAS[ctable.schema].entries.read(ctable, name=name)
+        constraints[name] = _limit(ctable, name)
     metrics += [m for m in constraints if m not in metrics]
     if any(is_stationary(m) for m in metrics):
         _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
@@ -230,9 +238,18 @@ def parse(table: Table, config) -> SweepSpec:
     return spec
 
 
-def _metric_list(table: Table, config, available) -> list[str]:
-    """``metrics`` (default: every available one), each available on the config."""
-    metrics = SWEEP.key("metrics").read(table, default=available)
+def _limit(ctable: Table, name: str) -> Limit:
+    """One ``[sweep.constraints]`` entry: a number (upper limit) or ``{ min, max }``."""
+    ctable.used.add(name)
+    try:
+        return limits.parse(ctable.data[name])
+    except ValueError as exc:
+        raise ctable.error(name, str(exc)) from None
+
+
+def _metric_list(table: Table, config, default, available) -> list[str]:
+    """``metrics`` (``default`` without a list), each of ``available`` on the config."""
+    metrics = SWEEP.key("metrics").read(table, default=default)
     if not metrics:
         raise table.error("metrics", "must list at least one metric")
     for name in metrics:
@@ -287,7 +304,7 @@ def _sweep_scenarios(table: Table, config, metrics, variables) -> list[Scenario]
     scenarios = list(parse_scenarios(table, config, fixed=variables))
     road_key = "forcing" if config.model.kind == "sdof" else "road"
     for case in scenarios:
-        missing = [m for m in metrics if m not in available_metrics(config.model, case.excitation)]
+        missing = [m for m in metrics if m not in available_metrics(config.model, case.excitation, every=True)]
         if missing:
             key = f"{case.key}.{road_key}" + (".kind" if "kind" in case.road else "")
             raise ConfigError(config.path, key, f"{', '.join(missing)} cannot be measured on this "

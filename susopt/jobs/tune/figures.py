@@ -22,18 +22,24 @@ def _title(result) -> str:
     for m in result.figure_options["objective"]:
         parts.append(f"{m.replace('_', ' ')} {number(m, result.baseline[m])} → {number(m, result.tuned[m])}")
     for m, c in result.constraints.items():
-        parts.append(f"{m.replace('_', ' ')} {number(m, c['value'])} (limit {number(m, c['limit'])})")
+        bounds = [f"{word} {number(m, c[key])}" for word, key in (("lower limit", "lower_limit"), ("limit", "limit"))
+                  if key in c]
+        parts.append(f"{m.replace('_', ' ')} {number(m, c['value'])} ({', '.join(bounds)})")
     return f"{result.status}: {design}\n" + "; ".join(parts)
 
 
 def _limit_lines(ax, role, limits):
-    """The upper limits of the peak metrics of ``role``, dotted at ± limit."""
+    """The limits of the peak (epigraph) metrics of ``role``, dotted where
+    the output reaches them (± limit for a peak of abs(y), −limit for the
+    compression side, the lower limit of a minimum…)."""
     unit, scale = plots.UNITS[role]
     for m, limit in limits.items():
         if _nlp.PEAK.get(m) == role:
-            for sign in (1, -1):
-                ax.axhline(sign * scale * limit, color="tab:red", ls=":", lw=1.2,
-                           label=f"limit: {m.replace('_', ' ')}" if sign > 0 else None)
+            form = _metrics.REGISTRY[m].formula
+            bound = limit.upper if form.sign > 0 else form.sign * limit.lower
+            for i, level in enumerate(form.of.levels(bound)):
+                ax.axhline(scale * level, color="tab:red", ls=":", lw=1.2,
+                           label=f"limit: {m.replace('_', ' ')}" if i == 0 else None)
 
 
 def scenario_figure(result):
@@ -113,13 +119,74 @@ def pareto_figure(result):
     ax.plot(x, y, "o-", lw=1.4, label="front (ε-constraint)")
     ax.plot(result.baseline[metric], base, "s", color="0.3", ms=8, label="baseline")
     ax.plot(result.tuned[metric], tuned, "*", color="tab:red", ms=13, label="tuned")
-    if metric in options["limits"]:
-        ax.axvline(options["limits"][metric], color="tab:red", ls=":", lw=1.2, label=f"limit: {plots.pretty(metric)}")
+    for value in (options["limits"][metric].lower, options["limits"][metric].upper) if metric in options["limits"] else ():
+        if value is not None:
+            ax.axvline(value, color="tab:red", ls=":", lw=1.2, label=f"limit: {plots.pretty(metric)}")
     ax.set_xlabel(f"{plots.pretty(metric)} [{_metrics.unit(metric)}]")
     ax.set_ylabel(label)
     ax.set_title(f"Pareto front: {label.split(' [')[0]} against {plots.pretty(metric)}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _pair(result):
+    """The (baseline, tuned) trajectories (of the first scenario, with scenarios)."""
+    labels = list(result.trajectories)
+    return tuple(result.trajectories[next(k for k in labels if k.split(": ")[-1] == w)] for w in ("baseline", "tuned"))
+
+
+def _element_curves(model, table: str, role: str, trajectories):
+    """(abscissa label, x, [(label, force) of each trajectory]) of the element
+    ``table``: the damper's force against its velocity (extension rate, over
+    its table and what the runs reached), a stop's force against compression
+    (bump stop) or extension (rebound stop)."""
+    prefix, group = next((p, g) for p, g in model.groups.items() if g.name(role) == table)
+    element = group.elements[role]
+    corners = [c for c, g in zip(model.corners, model.corner_groups) if g == prefix]
+    if role == "damper":
+        reached = max(float(np.max(np.abs(t.output(f"damper_velocity{'_' + c if c else ''}"))))
+                      for t in trajectories for c in corners)
+        span = max(reached, float(np.max(np.abs(element.curve.x))) if element.curve is not None else 0.0)
+        x = np.linspace(-span, span, 401)
+        curve = model.damper_curve[prefix].map(x.size)
+        forces = [np.array(curve(x, model.param_vector(t.params))).ravel() for t in trajectories]
+        return "damper velocity (extension rate) [m/s]", x, forces
+    shift = [t.params[f"{table}.clearance_shift"] for t in trajectories]
+    x = np.linspace(min(element.curve.x[0] + min(shift), 0.0), element.curve.x[-1] + max(shift), 401)
+    axis = "compression" if role == "bump_stop" else "extension"
+    return f"{axis} [m]", x, [element.curve(x - s) for s in shift]
+
+
+def elements_figure(result):
+    """Baseline (solid) against tuned (dashed) curves of every force element
+    with a tuned parameter: one panel per element table."""
+    import matplotlib.pyplot as plt
+
+    base, tuned = _pair(result)
+    model = base.model
+    tables = list(dict.fromkeys(v.split(".", 1)[0] for v in result.element_variables))
+    fig, axes = plt.subplots(1, len(tables), figsize=(5.6 * len(tables), 4.2), squeeze=False)
+    for ax, table in zip(axes[0], tables):
+        role = table.removeprefix("front_").removeprefix("rear_")
+        label, x, forces = _element_curves(model, table, role, (base, tuned))
+        for force, style, name in zip(forces, ("-", "--"), ("baseline", "tuned")):
+            ax.plot(x, force, style, lw=1.6, label=name)
+        curve = model.groups[next(p for p, g in model.groups.items() if g.name(role) == table)].elements[role].curve
+        if role == "damper" and curve is not None:  # a table: beyond its points the end slopes extend it
+            for i, end in enumerate((curve.x[0], curve.x[-1])):
+                ax.axvline(end, color="0.45", ls=":", lw=1.0, label="table ends" if i == 0 else None)
+        tuned_here = ", ".join(f"{v.split('.', 1)[1]} {base.params[v]:.4g} → {result.variables[v]:.4g}"
+                               for v in result.element_variables if v.split(".", 1)[0] == table)
+        ax.set_title(f"[model.{table}]: {tuned_here}", fontsize=9)
+        ax.set_xlabel(label)
+        ax.set_ylabel("force [N]")
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.axvline(0.0, color="0.6", lw=0.8)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{result.status}: tuned force elements (tuned.toml holds the tuned tables)", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -6,7 +6,7 @@ The NLP is a list of named blocks, one per metric and scenario, each built
 from its metric's form (:mod:`susopt.metrics.forms`, attribute ``nlp``):
 :class:`PeakBlock` (epigraph rows), :class:`StationaryBlock` (epigraph over
 stationary variances), :class:`RmsBlock` (a smooth row), :class:`SettlingBlock`
-(the band-crossing rows) and, for a worst-case aggregate,
+(the band-crossing rows), :class:`RunningBlock` (epigraph over running windows) and, for a worst-case aggregate,
 :class:`WorstBlock`. A block adds its variables, rows and objective term
 when the NLP is built, and sets its own bounds and parameters at each
 solve. Variables, parameters and rows are named slices of their vectors
@@ -50,14 +50,17 @@ PEAK = _roles("epigraph")
 """Peak metrics (epigraph rows on every sample) and the role of their outputs
 (role ``force``: the actuator forces of a closed loop, :func:`susopt.jobs.tune.closed_loop.augmented`)."""
 RMS = _roles("smooth")
-"""Metrics of one smooth row (RMS, Wk-weighted RMS) and the role of their outputs."""
+"""Metrics of one smooth row (RMS, Wk-weighted RMS, VDV) and the role of their outputs."""
+RUNNING = _roles("running")
+"""Metrics of an epigraph over running windows (MTVV) and the role of their outputs."""
 (SETTLING,) = _roles("settling")
 """The settling-time metric (its lobe-by-lobe search is per primary displacement)."""
 STATIONARY = tuple(_roles("variance"))
 """Stationary random-road metrics (:mod:`susopt.analysis.stationary`): sqrt of the
 largest output variance from the Lyapunov equation, exact derivatives by AD."""
-METRICS = tuple(PEAK) + tuple(RMS) + (SETTLING,)
-"""Trajectory metrics the NLP formulates exactly (objective terms and upper limits)."""
+METRICS = tuple(PEAK) + tuple(RMS) + tuple(RUNNING) + (SETTLING,)
+"""Trajectory metrics the NLP formulates exactly (objective terms and limits, the sides of
+:func:`limit_problem`)."""
 LOBE_MARGIN = 0.05
 """Settling-time objective: the lobe carrying the last band crossing stays
 outside the band by this fraction of the band (its crossing time has an
@@ -67,6 +70,27 @@ infinite slope where the lobe vanishes); the earlier lobe is tried instead."""
 def available(model: Model) -> tuple[str, ...]:
     """The metrics of :data:`METRICS` that ``model`` has outputs for."""
     return tuple(m for m in METRICS if _metrics.REGISTRY[m].role in model.roles)
+
+
+def limit_problem(model: Model, name: str, limit) -> str | None:
+    """Why the NLP cannot hold ``limit`` (:class:`susopt.metrics.limits.Limit`)
+    on the registered metric ``name`` of ``model`` exactly, or None: a side
+    its form does not hold (:attr:`susopt.metrics.forms.Form.sides`), or a
+    lower limit on the largest smooth value of several outputs (a choice
+    between the outputs)."""
+    metric = _metrics.REGISTRY[name]
+    form = metric.formula
+    missing = [side for side in limit.sides if side not in form.sides]
+    if missing == ["min"]:
+        return (f"a lower limit on {name} is a choice between samples (it holds where any one sample reaches "
+                "it), which the tuner cannot hold exactly; limit it from above, or sweep it")
+    if missing:
+        return (f"an upper limit on {name} (a minimum) is a choice between samples, which the tuner cannot "
+                "hold exactly; limit it from below (`{ min = ... }`)")
+    if "min" in limit.sides and form.nlp == "smooth" and len(model.roles.get(metric.role, ())) > 1:
+        return (f"a lower limit on {name}, the largest over {len(model.roles[metric.role])} outputs, is a choice "
+                "between the outputs, which the tuner cannot hold exactly")
+    return None
 
 
 def not_tunable(name: str) -> str | None:
@@ -343,20 +367,37 @@ class Block:
         return [case.rows[self.form.signal, nlp.model.output_index(n)] for n in names]
 
 
+def _above(value: float, factor: float) -> float:
+    """``value`` moved up by ``factor`` (> 1): factor × value, or value / factor below 0."""
+    return factor * value if value >= 0 else value / factor
+
+
 class EpigraphBlock(Block):
     """A block with an epigraph variable γ (in units of the metric's scale):
-    rows value/scale − γ <= 0, objective term weight × γ. A limit is an upper
-    bound on γ."""
+    rows value/scale − γ <= 0, objective term weight × γ. The metric is
+    ``sign`` × scale × γ (:attr:`susopt.metrics.forms.Form.sign`), so an
+    upper limit on a maximum, or a lower limit on a minimum, is an upper bound
+    on γ; γ >= the form's floor (0 for a peak, free for a signed extreme)."""
 
     def __init__(self, nlp, metric, scenario):
         super().__init__(nlp, metric, scenario)
         self.variable = nlp.variables.add(f"gamma:{scenario}:{metric}", 1)
 
+    def cap(self, limit, scale: float) -> float | None:
+        """The bound of γ that ``limit`` sets (None: no limit on the epigraph's side)."""
+        if limit is None:
+            return None
+        if self.form.sign > 0:
+            return None if limit.upper is None else limit.upper / scale
+        return None if limit.lower is None else self.form.sign * limit.lower / scale
+
     def x_bounds(self, setting):
-        m, limits = self.metric, setting.limits[self.scenario]
-        start = setting.starts[self.scenario][m] / setting.scales[m]
-        cap = limits[m] / setting.scales[m] if m in limits else (np.inf if setting.weights.get(m) else FREE_CAP * start)
-        return 0.0, cap, min(START_MARGIN * start, cap)
+        m = self.metric
+        start = self.form.sign * setting.starts[self.scenario][m] / setting.scales[m]
+        cap = self.cap(setting.limits[self.scenario].get(m), setting.scales[m])
+        if cap is None:
+            cap = np.inf if setting.weights.get(m) else _above(start, FREE_CAP)
+        return self.form.floor, cap, min(_above(start, START_MARGIN), cap)
 
 
 class PeakBlock(EpigraphBlock):
@@ -420,19 +461,22 @@ class StationaryBlock(EpigraphBlock):
 class RmsBlock(Block):
     """An RMS metric (the ``smooth`` forms, :class:`susopt.metrics.forms.Rms`):
     one smooth row sqrt(mean_k y_k²)/s, the largest over the role's outputs
-    (for the Wk-weighted form y is the weighted output, filtered in
-    :class:`_CachedRollout`); a limit is its upper bound."""
+    (for the Wk-weighted forms y is the weighted output, filtered in
+    :class:`_CachedRollout`; the VDV its own smooth row); a limit gives its
+    bounds (a lower one only for a single output, :func:`limit_problem`)."""
 
     def build(self, nlp, case):
         m = self.metric
-        value = self.form.smooth(case.Y_e[self.output_rows(nlp, case), :], nlp.n_samples) / nlp.parameter(f"scale:{m}")
+        value = self.form.smooth(case.Y_e[self.output_rows(nlp, case), :], case.sim.dt) / nlp.parameter(f"scale:{m}")
         value = ca.mmax(value) if value.numel() > 1 else value
         self.rows = nlp.rows.append(f"rms:{case.index}:{m}", value)
         return nlp.parameter(f"weight:{m}") * value
 
     def row_bounds(self, setting):
-        m, limits = self.metric, setting.limits[self.scenario]
-        yield self.rows, -np.inf, limits[m] / setting.scales[m] if m in limits else np.inf
+        m, limit = self.metric, setting.limits[self.scenario].get(self.metric)
+        lower, upper = (None, None) if limit is None else (limit.lower, limit.upper)
+        yield (self.rows, -np.inf if lower is None else lower / setting.scales[m],
+               np.inf if upper is None else upper / setting.scales[m])
 
 
 class SettlingBlock(Block):
@@ -499,9 +543,10 @@ class SettlingBlock(Block):
         t = self.sim.t - self.sim.excitation.onset
         first, k_lim, theta = self.n_samples, 0, 0.0  # band imposed on samples k > first
         if SETTLING in limits:
-            after = t > limits[SETTLING]
+            limit = limits[SETTLING].upper
+            after = t > limit
             k_lim = max(int(np.argmax(after)) - 1, 0) if after.any() else self.n_samples - 2
-            theta = (limits[SETTLING] - t[k_lim]) / self.sim.dt
+            theta = (limit - t[k_lim]) / self.sim.dt
             first = k_lim
         lobe = settle is not None and settle.get("lobe", True)
         window = (0.0, 0.0, 0.0)
@@ -520,6 +565,38 @@ class SettlingBlock(Block):
         yield self.band, -np.inf, np.where(self.band_last > first, 1.0, np.inf)
         yield self.lobe, LOBE_MARGIN if lobe else -np.inf, np.inf
         yield self.limit, -1.0 if limited else -np.inf, 1.0 if limited else np.inf
+
+
+def first_signal(sim) -> int:
+    """The first grid sample whose outputs can differ from 0 in every
+    design: 0 from a nonzero initial state, else the step of the first
+    nonzero disturbance (its feedthrough); the sample count when there is none."""
+    if np.any(sim.model.initial_state != 0):
+        return 0
+    nonzero = np.flatnonzero(np.any(sim.disturbance() != 0, axis=0))
+    return int(nonzero[0]) if nonzero.size else sim.n_steps + 1
+
+
+class RunningBlock(EpigraphBlock):
+    """An epigraph over running windows (the ``running`` form,
+    :class:`susopt.metrics.forms.Mtvv`): sqrt(W_k/n)/s − γ <= 0 for the
+    running-window sums W_k of the weighted output at every sample from the
+    first whose window can hold the maximum (:meth:`susopt.metrics.forms.Mtvv.running`,
+    from :func:`first_signal`), every output of the role; min γ is the MTVV
+    exactly, an upper limit an upper bound on γ. No rows when the outputs
+    are 0 in every design."""
+
+    def build(self, nlp, case):
+        m, gamma = self.metric, nlp.sym.ve[self.variable]
+        first = first_signal(case.sim)
+        parts = [self.form.running(case.Y_e[row, :].T, case.sim.dt, first) for row in self.output_rows(nlp, case)
+                 if first < nlp.n_samples]
+        value = ca.vertcat(*parts) / nlp.parameter(f"scale:{m}") - gamma if parts else ca.MX(0, 1)
+        self.rows = nlp.rows.append(f"running:{case.index}:{m}", value)
+        return nlp.parameter(f"weight:{m}") * gamma
+
+    def row_bounds(self, setting):
+        yield self.rows, -np.inf, 0.0
 
 
 class WorstBlock(Block):
@@ -550,7 +627,8 @@ class WorstBlock(Block):
             yield rows, -np.inf, 0.0
 
 
-BLOCKS = {"epigraph": PeakBlock, "variance": StationaryBlock, "smooth": RmsBlock, "settling": SettlingBlock}
+BLOCKS = {"epigraph": PeakBlock, "variance": StationaryBlock, "smooth": RmsBlock, "settling": SettlingBlock,
+          "running": RunningBlock}
 """The block of each form's NLP kind (:attr:`susopt.metrics.forms.Form.nlp`),
 in the order of a scenario's blocks (and of their variables and rows)."""
 

@@ -17,7 +17,7 @@ from . import nlp as _nlp
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Nelder_Mead_Converged")
 FEASIBILITY = 1e-6
-"""Relative tolerance on an upper limit of the re-simulated design."""
+"""Relative tolerance on a limit of the re-simulated design."""
 
 MAX_ROUNDS = 6
 """Settling-time objective: at most this many lobe-by-lobe IPOPT runs per start."""
@@ -30,7 +30,19 @@ ACTIVE_LEVEL = 0.5
 
 def _extrema(a):
     """abs(a) and the mask of its local maxima along the last axis (2-D ``a``)."""
-    a = np.abs(a)
+    return _local_maxima(np.abs(a))
+
+
+def _excursion(form, y):
+    """The values whose local maxima an epigraph form's rows must cover: g(y)
+    (``form.of``) for a peak, g(y) − g(y_0) for a signed extreme (its level
+    is set by the excursion from the start, e.g. the unloading of a tyre)."""
+    g = form.of.numpy(y)
+    return g if form.floor == 0 else g - g[..., :1]
+
+
+def _local_maxima(a):
+    """``a`` and the mask of its local maxima along the last axis (2-D ``a``)."""
     top = np.zeros(a.shape, bool)
     top[:, 1:-1] = (a[:, 1:-1] >= a[:, :-2]) & (a[:, 1:-1] >= a[:, 2:])
     return a, top
@@ -148,17 +160,17 @@ class TuningProblem:
         trajectory = simulation.run(params)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "settling_time:", AccuracyWarning)  # never settles: ranked last
-            values = trajectory.metrics(self.band) if full else {}
+            values = trajectory.metrics(self.band, every=True) if full else {}
             values.update({m: measure(trajectory, m, self.band) for m in self.metrics if m not in values})
             return values, trajectory
 
     def score(self, metrics, weights=None, limits=None):
         """(objective, violation): the weighted sum of metric/scale and the
-        largest relative excess over an upper limit (0 when feasible)."""
+        largest relative excess over a limit (:meth:`susopt.metrics.limits.Limit.excess`; 0 when feasible)."""
         weights = self.weights if weights is None else weights
         limits = self.spec.constraints if limits is None else limits
         value = sum(w * metrics[m] for m, w in weights.items())
-        excess = max([metrics[m] / lim - 1 for m, lim in limits.items()], default=0.0)
+        excess = max([lim.excess(metrics[m]) for m, lim in limits.items()], default=0.0)
         value = value if np.isfinite(value) else np.inf
         excess = max(excess, 0.0) if np.isfinite(excess) else np.inf
         return value, excess
@@ -224,12 +236,16 @@ class TuningProblem:
         that reach ``level`` times the peak, in any of ``trajectories``,
         widened by ``widen`` samples: where the peak rows of the NLP are on."""
         masks = {}
-        for m in self.metrics:
-            if m in _nlp.PEAK:
-                for name in self.model.roles[_nlp.PEAK[m]]:
-                    y, top = _extrema(np.array([t.output(name) for t in trajectories]))
-                    masks[name] = _widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0), widen)
+        for name, form in self._peak_outputs():
+            y, top = _local_maxima(_excursion(form, np.array([t.output(name) for t in trajectories])))
+            mask = _widened((top & (y >= level * y.max(axis=1, keepdims=True))).any(axis=0), widen)
+            masks[name] = masks[name] | mask if name in masks else mask
         return masks
+
+    def _peak_outputs(self) -> list:
+        """(output name, form) of every output of the peak (epigraph) metrics."""
+        return [(name, _metrics.REGISTRY[m].formula) for m in self.metrics if m in _nlp.PEAK
+                for name in self.model.roles[_nlp.PEAK[m]]]
 
     # -- the active set of peak rows (overridden per scenario by ScenarioProblem) ----------
     def _active(self, trajectory, previous) -> dict:
@@ -237,10 +253,10 @@ class TuningProblem:
         return _union(self.peak_samples([trajectory], ACTIVE_LEVEL),
                       {k: v for k, v in previous.items() if k != _nlp.SETTLING})
 
-    @staticmethod
-    def _missed(active, trajectory) -> bool:
-        """Whether a peak of ``trajectory`` lies outside the active set."""
-        return any(not mask[np.argmax(np.abs(trajectory.output(k)))] for k, mask in active.items())
+    def _missed(self, active, trajectory) -> bool:
+        """Whether a peak of ``trajectory`` (the largest g(y) of a peak metric's output) lies outside the active set."""
+        return any(not active[name][np.argmax(form.of.numpy(trajectory.output(name)))]
+                   for name, form in self._peak_outputs() if name in active)
 
     def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
         if not self.nlp.covers(active):  # rows for the grown active set: rebuild (rare)
@@ -374,7 +390,7 @@ class ScenarioProblem(TuningProblem):
         limits = self.case_limits(self.spec.constraints if limits is None else limits)
         each = np.array(list(self.scenario_objectives(metrics, weights).values()))
         value = float(each.max() if self.spec.aggregate == "worst" else self.omega @ each)
-        excess = max([metrics[c][m] / lim - 1 for c, lims in limits.items() for m, lim in lims.items()], default=0.0)
+        excess = max([lim.excess(metrics[c][m]) for c, lims in limits.items() for m, lim in lims.items()], default=0.0)
         value = value if np.isfinite(value) else np.inf
         excess = max(excess, 0.0) if np.isfinite(excess) else np.inf
         return value, excess
@@ -403,7 +419,7 @@ class ScenarioProblem(TuningProblem):
                 for c in self.cases}
 
     def _missed(self, active, trajectory) -> bool:
-        return any(TuningProblem._missed(active[c.name], trajectory[c.name]) for c in self.cases)
+        return any(TuningProblem._missed(self, active[c.name], trajectory[c.name]) for c in self.cases)
 
     def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
         names = [c.name for c in self.cases]

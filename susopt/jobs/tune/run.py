@@ -31,9 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from ...metrics import registry as _metrics
+from ...metrics.limits import Limit
 from . import nlp as _nlp
 from .problem import CONVERGED, FEASIBILITY, ScenarioProblem, TuningProblem
-from .result import TuneResult
+from .result import TuneResult, tuned_tables
 from .spec import Spec, parse, road_table, section
 
 
@@ -98,6 +99,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
         constraints=_constraints(problem, tuned), starts=records, pareto=pareto,
         units=_units(config, spec, variables, problem.summary(tuned)),
         scenarios=_scenario_report(problem, base_metrics, tuned) if spec.scenarios else None,
+        tuned_config=(tuned_tables(config.source, problem.design(z), variables, f"{config.name}_tuned")
+                      if config.source is not None else None),
         trajectories=({f"{c.name}: {k}": traj[c.name] for c in spec.scenarios
                        for k, traj in (("baseline", base_traj), ("tuned", tuned_traj))} if spec.scenarios
                       else {"baseline": base_traj, "tuned": tuned_traj}),
@@ -189,15 +192,15 @@ def _local_runs(problem, search: Search, say):
 
 
 def _constraints(problem, metrics) -> dict:
-    """Metric -> limit, achieved value and whether it holds; over scenarios,
-    in the scenario closest to (or furthest beyond) its limit, named."""
+    """Metric -> limit (``limit`` upper, ``lower_limit``), achieved value and
+    whether it holds; over scenarios, in the scenario closest to (or furthest
+    beyond) its limit, named."""
     cases = problem.case_limits(problem.spec.constraints) if problem.spec.scenarios else {None: problem.spec.constraints}
     out = {}
     for m in {k for lims in cases.values() for k in lims}:
         rows = [(metrics[c][m] if c is not None else metrics[m], lims[m], c) for c, lims in cases.items() if m in lims]
-        value, limit, case = max(rows, key=lambda r: r[0] / r[1])
-        out[m] = {"limit": limit, "value": value, "satisfied": bool(value <= limit * (1 + FEASIBILITY)),
-                  **({"scenario": case} if case is not None else {})}
+        value, limit, case = max(rows, key=lambda r: r[1].excess(r[0]))
+        out[m] = {**limit.report(value, FEASIBILITY), **({"scenario": case} if case is not None else {})}
     return out
 
 
@@ -209,8 +212,7 @@ def _scenario_report(problem, baseline, tuned) -> dict:
     return {c.name: {"weight": c.weight, "params": c.params, "road": road_table(c.excitation),
                      "baseline": baseline[c.name], "tuned": tuned[c.name],
                      "objective": {"baseline": base_j[c.name], "tuned": tuned_j[c.name]},
-                     "constraints": {m: {"limit": lim, "value": tuned[c.name][m],
-                                         "satisfied": bool(tuned[c.name][m] <= lim * (1 + FEASIBILITY))}
+                     "constraints": {m: lim.report(tuned[c.name][m], FEASIBILITY)
                                      for m, lim in limits[c.name].items()}}
             for c in problem.spec.scenarios}
 
@@ -279,7 +281,7 @@ def _pareto(problem: TuningProblem, z_opt, tuned, candidates, evaluated, say) ->
     front, z, status = [], z_opt, "tuned design"
     targets = np.linspace(tuned[metric], m_lo[metric], points)
     for k, eps in enumerate(targets):
-        target = {**limits, metric: float(eps)}
+        target = {**limits, metric: Limit(upper=float(eps))}
         if k == points - 1:
             z, m, status = z_lo, m_lo, "minimum of " + metric
         elif k > 0:

@@ -13,6 +13,8 @@ from ...config import scenarios as _scenarios
 from ...config.excitation import ROAD_SCHEMAS
 from ...config.schema import SCHEMAS, Key, Table, interval, join_dotted, register
 from ...errors import hint
+from ...metrics import limits, registry as _metrics
+from ...metrics.limits import Limit
 from . import nlp as _nlp
 
 AGGREGATES = ("worst", "mean")
@@ -28,17 +30,12 @@ def _weight(value):
     return None if value > 0 else f"weight must be > 0, got {value!r}"
 
 
-def _limit(value):
-    """> 0"""
-    return None if value > 0 else f"upper limit must be > 0, got {value!r}"
-
-
 TUNE = register(
     "tune", "`susopt tune`: the design variables, the objective and the limits ([Tuning](tune.md)).",
     Key("objective", "str|table", doc="a metric name, or a table metric = weight. Each term is divided by its "
         "value at the baseline design (the [model.params] values), so weights are unit-free"),
     Key("variables", "table", doc="the design variables and their bounds"),
-    Key("constraints", "table", None, doc="upper limits on metrics (in every scenario)"),
+    Key("constraints", "table", None, doc="limits on metrics (in every scenario)"),
     Key("pareto", "table", None, doc="an epsilon-constraint front against a second metric (not with scenarios)"),
     Key("scenarios", "array", None, doc="design cases, tuned at once"),
     Key("aggregate", "str", "mean", doc="with scenarios: minimise the largest scenario objective (worst) or "
@@ -58,8 +55,14 @@ register("tune.variables", "Design variables: name = [lower, upper], lower < upp
                      doc="a model parameter ([model.params], not one that moves the road input), `road.height` "
                      "(quoted or dotted), or a controller parameter \"controllers.<name>.<parameter>\" "
                      "([Control](guide/control.md))"))
-register("tune.constraints", "Upper limits: metric = limit, in the metric's unit.",
-         entries=Key("<metric>", unit="the metric's", doc="upper limit on the metric", check=_limit))
+register("tune.constraints", "Limits: metric = upper limit, or { min, max }, in the metric's unit.",
+         entries=Key("<metric>", "float|table", unit="the metric's", doc="upper limit on the metric (> 0), or a table { min = "
+                     "lower, max = upper } with either or both; the tuner holds upper limits on maxima, peaks, "
+                     "RMS values and times, lower limits on minima and on a single RMS or VDV "
+                     "([Metrics](metrics.md))"))
+register("tune.constraints.<metric>", "Both sides of a limit, either may be left out.",
+         Key("min", "float", None, unit="the metric's", doc="lower limit"),
+         Key("max", "float", None, unit="the metric's", doc="upper limit (> 0, above min)"))
 register("tune.pareto", "A Pareto front of the objective against a second metric (epsilon constraints).",
          Key("metric", "str", doc="the second metric (not in the objective)"),
          Key("points", "int", 9, doc="points of the front", check=interval(2, 200, "between 2 and 200")))
@@ -78,8 +81,8 @@ class Spec:
     """A validated ``[tune]`` table.
 
     ``objective``: metric -> weight; ``variables``: parameter -> (lower,
-    upper) in model units; ``constraints``: metric -> upper limit (metric
-    units); ``pareto``: (metric, points) or None; ``starts``: IPOPT runs;
+    upper) in model units; ``constraints``: metric ->
+    :class:`susopt.metrics.limits.Limit` (metric units); ``pareto``: (metric, points) or None; ``starts``: IPOPT runs;
     ``samples``: candidate designs of the coarse search. Controller tuning
     (:mod:`susopt.jobs.tune.closed_loop`): ``controller`` names the controller whose
     parameters ``controller_variables`` (full name -> ControllerVariable) are tuned;
@@ -116,7 +119,7 @@ def parse(table, config) -> Spec:
     scenarios = _tune_scenarios(table, config, variables, metric_key)
     _check_combinations(table, variables, objective, scenarios, controller)
     ctable = TUNE.key("constraints").read(table)
-    constraints = {name: _read_limit(ctable, name, metric_key) for name in ctable.data}
+    constraints = {name: _read_limit(ctable, name, metric_key, config.model) for name in ctable.data}
     pareto = _pareto(table, objective, scenarios, metric_key)
     starts, samples = _search(table, config)
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
@@ -157,21 +160,40 @@ def _objective(table, metric_key) -> dict:
     value = TUNE.key("objective").read(table)
     if isinstance(value, str):
         metric_key(table, "objective", value)
+        _minimised(table, "objective", value)
         return {value: 1.0}
     weight = SCHEMAS[value.schema].entries
     objective = {}
     for name in value.data:
         metric_key(value, name, name)
+        _minimised(value, name, name)
         objective[name] = weight.read(value, name=name)
     if not objective:
         raise table.error("objective", "needs at least one metric")
     return objective
 
 
-def _read_limit(ctable, name: str, metric_key) -> float:
-    """One upper limit of a ``constraints`` table (of ``[tune]`` or of a scenario)."""
+def _read_limit(ctable, name: str, metric_key, model) -> Limit:
+    """One limit of a ``constraints`` table (of ``[tune]`` or of a scenario):
+    a number (upper limit) or ``{ min, max }``, on a side the tuner holds
+    exactly (:func:`susopt.jobs.tune.nlp.limit_problem`)."""
     metric_key(ctable, name, name)
-    return SCHEMAS[ctable.schema].entries.read(ctable, name=name)
+    ctable.used.add(name)
+    try:
+        limit = limits.parse(ctable.data[name])
+    except ValueError as exc:
+        raise ctable.error(name, str(exc)) from None
+    problem = _nlp.limit_problem(model, name, limit) if name in _metrics.REGISTRY else None
+    if problem:
+        raise ctable.error(name, problem)
+    return limit
+
+
+def _minimised(tbl, key: str, name: str) -> None:
+    """Refuse a metric that cannot be minimised (a minimum) as an objective term or front metric."""
+    metric = _metrics.REGISTRY.get(name)
+    if metric is not None and metric.formula.not_minimised:
+        raise tbl.error(key, f"{name} {metric.formula.not_minimised}")
 
 
 def _variables(table, config) -> tuple[dict, str | None, dict]:
@@ -221,7 +243,7 @@ def _tune_scenarios(table, config, variables, metric_key) -> tuple:
     """The ``[[tune.scenarios]]`` (:func:`susopt.config.scenarios.parse`), each
     with its own limits, the integrator stable over the design box in each."""
     def limit(ctable, name):
-        return _read_limit(ctable, name, metric_key)
+        return _read_limit(ctable, name, metric_key, config.model)
 
     scenarios = _scenarios.parse(table, config, fixed=variables, limit=limit, most=MAX_SCENARIOS)
     box = {k: v for k, v in variables.items() if k in config.model.param_names}
@@ -260,6 +282,7 @@ def _pareto(table, objective, scenarios, metric_key) -> tuple | None:
     if metric in objective:
         raise sub.error("metric", f"{metric} is already in the objective; a front needs a second metric")
     metric_key(sub, "metric", metric)
+    _minimised(sub, "metric", metric)
     points = schema.key("points").read(sub)
     sub.finish()
     return metric, points
