@@ -292,7 +292,7 @@ def test_linear_tyre_in_tension_is_flagged(write_toml, run_cli, tmp_path):
     code, out, err = run_cli("simulate", write_toml(text))
     assert code == 0, err
     report = json.loads((tmp_path / "out" / "metrics.json").read_text())
-    assert report["max_tire_load_ratio"] > 1 and report["wheel_lift_off"] is True
+    assert report["min_tire_load_ratio"] <= 0 and report["wheel_lift_off"] is True
     assert "lift off" in err
 
 

@@ -503,6 +503,15 @@ def _margin(lower, upper, value) -> str:
     return f"{100 * min(parts):.2f} %".replace("-", "\u2212") if parts else "–"
 
 
+def _violation(name: str, c: dict, unit: str) -> str:
+    """The note of a violated limit: the value against the side it breaks (a dash for no value)."""
+    value, upper, lower = c.get("value"), c.get("limit"), c.get("lower_limit")
+    if value is None:
+        return f"the design violates the limit on {name}: no value (NaN)"
+    side = f"> {upper:.4g}" if upper is not None and (lower is None or value > upper) else f"< {lower:.4g}"
+    return f"the design violates the limit on {name}: {value:.4g} {side} {unit}".rstrip()
+
+
 def _limit_row(name, c: dict, units: dict, source: tuple, extra: list | None = None):
     lower, upper = c.get("lower_limit"), c.get("limit")
     shown, factor = scale(units.get(name), [upper if upper is not None else lower, c.get("value")])
@@ -540,10 +549,7 @@ def _tune(folder: _Folder, page: _Page):
         page.add("limits", "Limits on the tuned design",
                  _table(["metric", *(["scenario (nearest its limit)"] if scen else []), *_LIMIT_HEAD], limit_rows),
                  f'<p class="note">active: within {ACTIVE:g} (relative) of the limit.</p>')
-        page.notes += [f"the design violates the limit on {k}: {c.get('value'):.4g} "
-                       + (f"> {c['limit']:.4g}" if c.get("limit") is not None and c.get("value") > c["limit"]
-                          else f"< {c.get('lower_limit'):.4g}") + f" {units.get(k, '')}".rstrip()
-                       for k, c in constraints.items() if c.get("satisfied") is False]
+        page.notes += [_violation(k, c, units.get(k, "")) for k, c in constraints.items() if c.get("satisfied") is False]
     if r.get("scenarios"):
         _tune_scenarios(page, r)
     if r.get("pareto"):
@@ -748,9 +754,11 @@ def _best_designs(page: _Page, s: dict, folder: _Folder):
                          else _num(_float(text), ("sweep.csv", i, k), shown[k][1]))
         body.append((cells, "best" if n == 0 else ""))
     within = " among those within the limits" if s.get("constraints") else ""
+    first = ("each at its own operating condition; sweep.json's best is the best over the worst condition"
+             if s.get("best_over") == "worst condition" else "the first is the best of sweep.json")
     page.add("best", f"Best designs by {_label(metric)}",
              f"<p>The {len(top)} designs with the smallest {_esc(_label(metric))}{within}, of {len(ranked):,} "
-             f"with a finite value; the first is the best of sweep.json. “line”: the line of sweep.csv.</p>",
+             f"with a finite value; {first}. “line”: the line of sweep.csv.</p>",
              _table(["line", *(_heading(_label(k), shown[k][0]) for k in keys)], body, "values"))
 
 
