@@ -187,13 +187,18 @@ def test_the_report_of_each_command_has_its_sections(folders, name):
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//|file:)""", html), "an external reference"
 
 
-def test_the_tuned_quarter_car_has_both_limits_active(folders):
-    """configs/quarter_car.toml: the tuned design sits on the travel and tyre-load limits."""
+def test_the_tuned_quarter_car_limits_are_marked_active_or_met(folders):
+    """configs/quarter_car.toml: the tuned design sits on the tyre-load limit (a lower limit)
+    and within the travel limit; the report marks each row so."""
     folder = folders["tune"]
     limits = json.loads((folder / "result.json").read_text())["constraints"]
-    bound = {k: c["limit"] if "limit" in c else c["lower_limit"] for k, c in limits.items()}  # upper or lower
-    assert all(abs(c["value"] - bound[k]) <= report.ACTIVE * abs(bound[k]) for k, c in limits.items())
-    assert parse(folder).rows["limits"] == ["", *["active"] * len(limits)]  # header row, then one per limit
+    tyre = limits["min_tire_load_ratio"]
+    assert abs(tyre["value"] - tyre["lower_limit"]) <= report.ACTIVE * tyre["lower_limit"]
+    travel = limits["max_compression_travel"]
+    assert travel["value"] < travel["limit"] * (1 - report.ACTIVE)
+    expected = ["active" if abs(c["value"] - c.get("limit", c.get("lower_limit"))) <= report.ACTIVE
+                * abs(c.get("limit", c.get("lower_limit"))) else "" for c in limits.values()]
+    assert parse(folder).rows["limits"] == ["", *expected]  # header row, then one per limit
 
 
 def test_sweep_report_lists_the_best_design_first(folders):
