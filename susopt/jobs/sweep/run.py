@@ -42,13 +42,14 @@ from ...analysis.sampling import sobol_indices
 from ...config import load
 from ...errors import ConfigError
 from ...metrics import registry as _metrics
+from ...models import elements
 from . import conditions
 from .checkpoint import Checkpoint, config_hash
 from .conditions import aggregate
 from .distributed import dask_available, run_dask
 from .evaluate import Sweep
 from .result import SweepResult
-from .spec import LIFT_OFF, ROAD, SweepSpec, is_stationary, road_unit, section
+from .spec import LIFT_OFF, ROAD, TABLE_EXCESS, SweepSpec, is_stationary, road_unit, section
 
 
 def sensitivity(spec: SweepSpec, evaluate) -> dict[str, np.ndarray]:
@@ -194,6 +195,8 @@ def _result(config, spec: SweepSpec, values, evaluators, digest, counts, workers
     ``counts`` = (designs computed, chunks resumed, elapsed s)."""
     rows = spec.plan.rows(0, spec.plan.size)
     table, best, nan = _finish(spec, values, rows)
+    if TABLE_EXCESS in spec.metrics:
+        elements.warn_designs_left(values[..., spec.metrics.index(TABLE_EXCESS)])
 
     def evaluate_cases(other):
         return np.stack([e.evaluate(other) for e in evaluators])
