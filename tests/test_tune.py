@@ -296,7 +296,7 @@ def test_bad_tune_table_exit_2(write_toml, run_cli, tune_text, key, message):
 def test_measure_matches_summary(sim, config):
     """The search's per-metric measurement is the summary's definition."""
     traj = sim.run({**config.params, "damping": 2500.0})
-    full = traj.metrics(config.band)
+    full = traj.metrics(config.band, every=True)  # with the on-request metrics (MTVV)
     for metric in susopt.jobs.tune.nlp.available(config.model):
         assert problem_mod.measure(traj, metric, config.band) == full[metric]
 

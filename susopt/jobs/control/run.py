@@ -13,6 +13,7 @@ import warnings
 from ...config import load
 from ...controllers import ClosedLoop, ClosedLoopRun, section
 from ...errors import PhysicsWarning
+from ...models import elements
 from .result import ControlResult
 
 
@@ -29,7 +30,9 @@ def control(config, controllers=None) -> ControlResult:
     a dict of tables or a loaded config; or ``controllers``, a list of
     :class:`~susopt.controllers.Controller`) in closed loop on its road. Writes nothing."""
     config = load(config)
-    result = ControlResult(closed_loops(config, controllers), config.band, config.name)
+    runs = closed_loops(config, controllers)
+    elements.warn_left_tables({run.controller.name: run.trajectory for run in runs})
+    result = ControlResult(runs, config.band, config.name)
     for note in result.worse:
         warnings.warn(note, PhysicsWarning, stacklevel=2)
     return result

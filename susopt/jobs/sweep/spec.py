@@ -48,6 +48,9 @@ AGGREGATES = ("worst", "mean")
 LIFT_OFF = _metrics.LIFT_OFF
 """The metric whose value <= 0 means a wheel leaves the road (flagged in ``wheel_lift_off``)."""
 
+TABLE_EXCESS = "max_table_excess"
+"""The metric whose value above 0 means a design left an element table (counted in one warning line)."""
+
 
 # -- config ---------------------------------------------------------------------------------
 SAMPLES = {"lhs": 1000, "sobol": 1024}
@@ -106,7 +109,8 @@ class SweepSpec:
     """The validated [sweep] table.
 
     ``metrics`` the recorded metric keys (``min_tire_load_ratio`` added for
-    vehicle models, for the lift-off flag); ``constraints`` metric ->
+    vehicle models, for the lift-off flag; ``max_table_excess`` for models
+    with element tables, for the table-range line); ``constraints`` metric ->
     :class:`susopt.metrics.limits.Limit` (the best design must satisfy them); ``chunk`` designs per
     checkpoint part; ``samples`` points (lhs) or base rows (sobol: samples ·
     (d + 2) designs; 0 for grid and oat); ``best`` the metric minimised by the marked design;
@@ -216,6 +220,8 @@ def parse(table: Table, config) -> SweepSpec:
         _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
     if LIFT_OFF in available and LIFT_OFF not in metrics and not all(map(is_stationary, metrics)):
         metrics.append(LIFT_OFF)
+    if TABLE_EXCESS in available and TABLE_EXCESS not in metrics and not all(map(is_stationary, metrics)):
+        metrics.append(TABLE_EXCESS)
     chunk = SWEEP.key("chunk").read(table)
     samples = _samples(table, method) if ranged else 0
     seed = SWEEP.key("seed").read(table)
