@@ -106,6 +106,12 @@ def test_bingham_cli_files_and_control_bridge(write_toml, run_cli, tmp_path):
     damper = section(susopt.load(control))[0].actuator
     assert damper.c0_a == pytest.approx(doc["parameters"]["c0_a"]["value"])
     assert damper.fc_b == pytest.approx(doc["parameters"]["fc_b"]["value"])
+    # the command names the damper model it puts on the car, on the command line and in control.json
+    code, _, err = run_cli("control", control)
+    assert code == 0, err
+    assert "controllers.mr: the damper is the identified Bingham model" in err
+    notes = json.loads((folder / "control.json").read_text())["notes"]
+    assert notes[0].startswith("mr: the damper is the identified Bingham model") and "params.toml" in notes[0]
 
 
 def test_no_convergence_exits_3_with_files(write_toml, run_cli, tmp_path):
