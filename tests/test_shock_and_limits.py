@@ -260,3 +260,59 @@ def test_a_tune_of_damper_scales_writes_a_runnable_tuned_toml(write_toml, tmp_pa
         again = tuned.simulation().run(tuned.params).metrics(tuned.band, every=True)
     for key in ("rms_weighted_acceleration", "min_tire_load_ratio", "peak_acceleration"):
         assert again[key] == pytest.approx(result.tuned[key], rel=1e-9), key
+
+
+# -- one lift-off flag in every command ----------------------------------------------------------
+
+AIRBORNE = """
+[model]
+kind = "quarter_car"
+[model.params]
+spring_stiffness = 25000.0
+damping = 1500.0
+[model.tire]
+lift_off = true
+[road]
+kind = "bump"
+height = 0.12
+length = 1.0
+speed = 10.0
+start = 0.2
+[simulation]
+t_end = 1.5
+dt = 0.0005
+[controllers.passive]
+kind = "passive"
+[sweep]
+method = "grid"
+[sweep.variables]
+damping = { values = [1500.0, 1600.0] }
+[tune]
+objective = "rms_weighted_acceleration"
+samples = 4
+starts = 1
+[tune.variables]
+damping = [1400.0, 1600.0]
+"""
+
+
+def test_lift_off_flag_time_and_minimum_agree_in_every_command(write_toml):
+    """With lift-off modelled the tyre force is exactly 0 while airborne: min_tire_load_ratio is 0,
+    tire_lift_off_time > 0, and simulate, sweep, tune and control all flag it."""
+    path = write_toml(AIRBORNE)
+    with pytest.warns(susopt.errors.PhysicsWarning, match="leaves the road"):
+        sim = susopt.simulate(path)
+    assert sim.metrics["min_tire_load_ratio"] == 0.0 and sim.metrics["tire_lift_off_time"] > 0
+    assert sim.report["wheel_lift_off"] is True
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sweep = susopt.sweep(path, workers=1)
+        tuned = susopt.tune(path)
+        control = susopt.control(path)
+    frame = sweep.to_frame()
+    assert frame["wheel_lift_off"].all() and (frame["min_tire_load_ratio"] == 0.0).all()
+    assert frame.loc[0, "tire_lift_off_time"] == sim.metrics["tire_lift_off_time"]
+    assert tuned.as_dict()["wheel_lift_off"] == {"baseline": True, "tuned": True}
+    assert tuned.tuned["tire_lift_off_time"] > 0
+    assert control.summary()["wheel_lift_off"] == {"passive": True}
+    assert control.summary()["controllers"]["passive"]["tire_lift_off_time"] == sim.metrics["tire_lift_off_time"]

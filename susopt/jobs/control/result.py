@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...metrics.registry import wheel_lift_off
 from ...output.results import Result
 from .figures import comparison_figure, limits
 
@@ -144,6 +145,8 @@ class ControlResult(Result):
                                 for row in rows},
                 "limits": {r.controller.name: limits(r.controller) for r in self.runs},
                 "failed_solves": len(self.failed), "notes": self.notes,
+                "wheel_lift_off": {r.controller.name: wheel_lift_off(row) for r, row in zip(self.runs, rows)
+                                   if "min_tire_load_ratio" in row},
                 "iteration_limited_solves": {r.controller.name: sum(s == "maximum iterations reached" for s in
                                                                     getattr(r.controller, "statuses", []))
                                              for r in self.runs if r.controller.optimisation},

@@ -35,4 +35,9 @@ def control(config, controllers=None) -> ControlResult:
     result = ControlResult(runs, config.band, config.name)
     for note in result.worse:
         warnings.warn(note, PhysicsWarning, stacklevel=2)
+    for name, lifted in result.summary()["wheel_lift_off"].items():
+        if lifted:
+            row = result.metrics.set_index("controller").loc[name]
+            warnings.warn(f"{name}: a wheel leaves the road (min_tire_load_ratio = {row['min_tire_load_ratio']:.3g})",
+                          PhysicsWarning, stacklevel=2)
     return result

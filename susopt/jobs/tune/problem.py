@@ -396,9 +396,12 @@ class ScenarioProblem(TuningProblem):
         return value, excess
 
     def summary(self, metrics) -> dict:
-        """Metric -> its largest value over the scenarios (the report's summary)."""
+        """Metric -> its worst value over the scenarios (the report's summary):
+        the largest, the smallest of a minimum (``min_tire_load_ratio``)."""
         keys = next(iter(metrics.values()))
-        return {k: max(metrics[c.name][k] for c in self.cases) for k in keys}
+        each = {k: [metrics[c.name][k] for c in self.cases] for k in keys}
+        return {k: float(_metrics.worst(_metrics.REGISTRY[k], v)) if k in _metrics.REGISTRY else max(v)
+                for k, v in each.items()}
 
     def set_scales(self, baseline, candidates):
         """As :meth:`TuningProblem.set_scales`, on the worst (or weighted mean)

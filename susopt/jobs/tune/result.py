@@ -20,6 +20,7 @@ from pathlib import Path
 from ...config import inherit
 from ...config.load import FILE_KEYS
 from ...config.model import AXIS, TABLE_PARAMS
+from ...metrics.registry import LIFT_OFF, wheel_lift_off
 from ...output.results import Result
 from .figures import comparison_figure, elements_figure, pareto_figure
 
@@ -167,6 +168,8 @@ class TuneResult(Result):
         if self.scenarios is not None:
             out["aggregate"] = self.figure_options["aggregate"]
             out["scenarios"] = self.scenarios
+        if LIFT_OFF in self.tuned:
+            out["wheel_lift_off"] = {"baseline": wheel_lift_off(self.baseline), "tuned": wheel_lift_off(self.tuned)}
         out["units"] = self.units
         return out
 

@@ -25,11 +25,13 @@ limits and achieved values, the scenarios and a ``units`` map.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ...errors import PhysicsWarning
 from ...metrics import registry as _metrics
 from ...metrics.limits import Limit
 from ...models import elements
@@ -81,6 +83,7 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     z, _, _ = results[best]
     tuned, tuned_traj = problem.evaluate(problem.design(z), full=True)
     elements.warn_left_tables(tuned_traj, "tuned design")
+    _warn_lift_off(problem.summary(tuned))
     value, excess = problem.score(tuned)
     feasible = excess <= FEASIBILITY
 
@@ -107,6 +110,14 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                        for k, traj in (("baseline", base_traj), ("tuned", tuned_traj))} if spec.scenarios
                       else {"baseline": base_traj, "tuned": tuned_traj}),
         figure_options=_figure_options(config, spec))
+
+
+def _warn_lift_off(tuned: dict) -> None:
+    """A notice when the tuned design lifts a wheel off the road (:func:`susopt.metrics.registry.wheel_lift_off`)."""
+    if _metrics.wheel_lift_off(tuned):
+        warnings.warn(f"the tuned design lifts a wheel off the road (min_tire_load_ratio = "
+                      f"{tuned[_metrics.LIFT_OFF]:.3g}); limit it from below in [tune.constraints], e.g. "
+                      "min_tire_load_ratio = { min = 0.2 }", PhysicsWarning, stacklevel=3)
 
 
 def _problem(config, simulation, params, spec, band, controllers):
