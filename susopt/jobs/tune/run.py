@@ -83,7 +83,7 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     z, _, _ = results[best]
     tuned, tuned_traj = problem.evaluate(problem.design(z), full=True)
     elements.warn_left_tables(tuned_traj, "tuned design")
-    _warn_lift_off(problem.summary(tuned))
+    _warn_lift_off(problem.summary(tuned), _metrics.LIFT_OFF in spec.constraints)
     value, excess = problem.score(tuned)
     feasible = excess <= FEASIBILITY
 
@@ -112,12 +112,15 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
         figure_options=_figure_options(config, spec))
 
 
-def _warn_lift_off(tuned: dict) -> None:
-    """A notice when the tuned design lifts a wheel off the road (:func:`susopt.metrics.registry.wheel_lift_off`)."""
+def _warn_lift_off(tuned: dict, limited: bool) -> None:
+    """A notice when the tuned design lifts a wheel off the road
+    (:func:`susopt.metrics.registry.wheel_lift_off`); ``limited``: the tune
+    already limits ``min_tire_load_ratio`` (else the notice says how)."""
     if _metrics.wheel_lift_off(tuned):
+        hint = "" if limited else ("; limit it from below in [tune.constraints], e.g. "
+                                   "min_tire_load_ratio = { min = 0.2 }")
         warnings.warn(f"the tuned design lifts a wheel off the road (min_tire_load_ratio = "
-                      f"{tuned[_metrics.LIFT_OFF]:.3g}); limit it from below in [tune.constraints], e.g. "
-                      "min_tire_load_ratio = { min = 0.2 }", PhysicsWarning, stacklevel=3)
+                      f"{tuned[_metrics.LIFT_OFF]:.3g}){hint}", PhysicsWarning, stacklevel=3)
 
 
 def _problem(config, simulation, params, spec, band, controllers):
