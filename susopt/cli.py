@@ -65,7 +65,9 @@ def _simulate(config, out, args) -> int:
     from .jobs.simulate import simulate
     result = simulate(config)
     result.save(out)
-    for key, value in result.metrics.items():
+    from .metrics import REGISTRY
+    shock = {k: v for k, v in result.report.items() if k in REGISTRY and k not in result.metrics}
+    for key, value in {**result.metrics, **shock}.items():  # shock: the MTVV and crest factor (metrics.json)
         _say(f"{key:>32s}: {value:.6g}")
     for key in ("comfort", "seat_comfort", "wheel_lift_off"):
         if key in result.report:

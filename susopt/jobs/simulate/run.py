@@ -19,17 +19,19 @@ def simulate(config) -> SimulateResult:
     sim = config.simulation()
     traj = sim.run(config.params)
     elements.warn_left_tables(traj)
-    values = traj.metrics(config.band, every=True)
+    values = traj.metrics(config.band)
+    shock = {k: metrics.measure(traj, k, config.band)  # on request only: MTVV, crest factor
+             for k in metrics.available(config.model, config.excitation.kind, every=True) if k not in values}
     steady = stationary.report(config.model, config.params, config.excitation)
     values.update(steady)
     report = {
         "name": config.name, "model": config.model.kind, "params": config.params,
         "excitation": config.excitation.kind, "t_end": float(sim.t[-1]), "dt": sim.dt,
         "method": sim.method, "stability_limit_dt": sim.stability_limit(config.params),
-        **values, **comfort.labels(values, sim.dt * len(sim.t)),
+        **values, **shock, **comfort.labels({**values, **shock}, sim.dt * len(sim.t)),
         "modes": [m.as_dict() for m in config.model.modes(config.params)],
         "wheel_lift_off": metrics.wheel_lift_off(values),
-        "units": {**{k: metrics.unit(k) for k in values}, **{k: stationary.UNITS[k] for k in steady},
+        "units": {**{k: metrics.unit(k) for k in (*values, *shock)}, **{k: stationary.UNITS[k] for k in steady},
                   "t_end": "s", "dt": "s", "stability_limit_dt": "s",
                   "params": {q.name: q.unit for q in config.model.params},
                   "modes": {"frequency_hz": "Hz", "damping_ratio": "–"}},
