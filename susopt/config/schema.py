@@ -238,9 +238,10 @@ class Derived:
 
 _GIVEN_NOT = object()
 
-TABLE_KINDS = ("table", "array", "str|table")
+TABLE_KINDS = ("table", "array", "str|table", "float|table")
 """Key kinds that are no single value: a sub-table, an array of tables
-(``[[...]]``), a string or a sub-table (``objective``). Their schema is the one
+(``[[...]]``), a string or a sub-table (``objective``), a number or a
+sub-table (a limit or a chance constraint). Their schema is the one
 at :attr:`Key.schema` (default: the parent's path joined with the key's name)."""
 
 
@@ -273,9 +274,9 @@ class Key:
         if default is _GIVEN_NOT:
             default = REQUIRED if isinstance(self.default, Derived) else self.default
         name = self.name if name is None else name
-        if self.kind == "table" or (self.kind == "str|table" and isinstance(table.data.get(name), dict)):
+        if self.kind == "table" or (self.kind.endswith("|table") and isinstance(table.data.get(name), dict)):
             return table.table(name, required=default is REQUIRED)
-        kind = "str" if self.kind == "str|table" else self.kind
+        kind = self.kind.removesuffix("|table")
         return table.get(name, default, kind, choices or self.choices, self.check)
 
 

@@ -116,3 +116,43 @@ def damper(traj, title: str = ""):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = None, title: str = ""):
+    """One panel per metric: the histogram of its samples for each design
+    (``columns``: design -> metric -> values; one colour per design, the
+    same bins), its upper limit (``limits``: metric -> value) as a red
+    dotted line; ``units``: metric -> unit for the axis label; ``titles``:
+    design -> legend text (default the design's name). Non-finite samples
+    are left out (their count is in the legend)."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    designs = list(columns)
+    metrics = list(columns[designs[0]])
+    n = len(metrics)
+    ncols = min(n, 3)
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.3 * nrows + 0.6), squeeze=False)
+    for k, metric in enumerate(metrics):
+        ax = axes[k // ncols, k % ncols]
+        data = {d: np.asarray(columns[d][metric], float) for d in designs}
+        finite = np.concatenate([v[np.isfinite(v)] for v in data.values()])
+        edges = np.histogram_bin_edges(finite, bins=50) if finite.size else 10
+        for i, d in enumerate(designs):
+            v = data[d]
+            lost = int(np.sum(~np.isfinite(v)))
+            label = (titles or {}).get(d, d) + (f" ({lost} not finite)" if lost else "")
+            ax.hist(v[np.isfinite(v)], bins=edges, alpha=0.55, color=f"C{i}", label=label)
+        if metric in limits:
+            ax.axvline(limits[metric], color="tab:red", ls=":", lw=1.6, label=f"limit {limits[metric]:.4g}")
+        unit = units.get(metric, "")
+        ax.set_xlabel(f"{pretty(metric)}" + (f" [{unit}]" if unit else ""))
+        ax.set_ylabel("samples")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    for k in range(n, nrows * ncols):
+        axes[k // ncols, k % ncols].set_visible(False)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig

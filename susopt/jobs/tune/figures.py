@@ -152,3 +152,19 @@ def closed_loop_figure(trajectories: dict, title: str, force_limit: float = np.i
     fig.set_size_inches(width, height + 2.3)
     fig.tight_layout()
     return fig
+
+
+def uncertainty_figure(samples, block: dict):
+    """The Monte-Carlo check: per metric the histograms of the baseline and
+    the tuned design over the population, the limits drawn; the yields (95 %
+    Wilson interval) in the legend and title."""
+    def text(design):
+        s = block[design]
+        return f"{design}: yield {100 * s['yield']:.2f} % [{100 * s['yield_ci95'][0]:.2f}, " \
+               f"{100 * s['yield_ci95'][1]:.2f}]"
+
+    columns = {d: {m: samples.column(d, m) for m in samples.metrics} for d in ("baseline", "tuned")}
+    robust = block["robust"] or "nominal"
+    title = f"Monte-Carlo check: {samples.samples} samples of {', '.join(samples.names)} ({robust} design)"
+    return plots.histograms(columns, samples.limits, {m: _metrics.unit(m) for m in samples.metrics},
+                            {d: text(d) for d in columns}, title)

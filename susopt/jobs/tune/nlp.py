@@ -274,7 +274,9 @@ class NLPSymbols:
 class ScenarioRollout:
     """One scenario while its blocks are built: its simulation ``sim``, its
     parameter vector at the box's lower corner ``p_base`` (an NLP parameter)
-    and at the design, ``p`` = p_base + D z; the recorded outputs expanded in
+    and at the design, ``p`` = offset + scale ∘ (p_base + D z) (offset 0 and
+    scale 1 but for a case map, :class:`TuningNLP`), which moves by ``D`` ε
+    (scale ∘ D) in the expansion directions; the recorded outputs expanded in
     ε, ``Y_e``, and at ε = 0, ``Y_d`` (rows: ``rows``, (signal, model output
     index) -> row; None without trajectory metrics); ``fine``: output name
     (or :data:`SETTLING`) -> mask of the samples that get rows of their own."""
@@ -283,6 +285,7 @@ class ScenarioRollout:
     sim: object
     p_base: ca.MX
     p: ca.MX
+    D: np.ndarray
     Y_e: ca.MX | None
     Y_d: ca.MX | None
     rows: dict
@@ -408,7 +411,7 @@ class StationaryBlock(EpigraphBlock):
     def build(self, nlp, case):
         m, gamma, sym = self.metric, nlp.sym.ve[self.variable], nlp.sym
         variances = _stationary.variance_function(nlp.model, case.sim.excitation, [m])(
-            case.p_base + ca.mtimes(nlp.D, sym.v[nlp.variables["z"]] + sym.ez))
+            case.p + ca.mtimes(case.D, sym.ez))
         value = self.form.epigraph(variances) / nlp.parameter(f"scale:{m}") - gamma
         self.rows = nlp.rows.append(f"stationary:{case.index}:{m}", value)
         return nlp.parameter(f"weight:{m}") * gamma
@@ -487,7 +490,7 @@ class SettlingBlock(Block):
         row = case.rows["output", nlp.model.output_index(name)]
         ctx = _context_function(case.sim)
         n = nlp.model.p.numel()  # the settling band depends on the model's parameters only
-        final_e, amp_e = ctx((case.p + ca.mtimes(nlp.D, nlp.sym.ez))[:n])
+        final_e, amp_e = ctx((case.p + ca.mtimes(case.D, nlp.sym.ez))[:n])
         final_d, amp_d = ctx(case.p[:n])
         r_e = self.form.band_ratio(case.Y_e[row, :].T, final_e, amp_e, nlp.band)
         r_d = self.form.band_ratio(case.Y_d[row, :].T, final_d, amp_d, nlp.band)
@@ -582,11 +585,14 @@ class TuningNLP:
     (one dict per scenario, or one); ``ipopt``: IPOPT options on top of the
     defaults; ``compile``: compile the sensitivity rollout; ``scenarios``: a
     list of (Simulation, parameter dict); ``aggregate``: ``"mean"`` or
-    ``"worst"`` over the scenarios.
+    ``"worst"`` over the scenarios; ``case_maps``: per scenario (offset,
+    scale), two arrays over the parameter vector: the scenario's parameters
+    are offset + scale ∘ p (a design variable held at a relative or
+    absolute offset from the design, e.g. a tolerance; default none).
     """
 
     def __init__(self, simulation, base, names, lower, upper, metrics, scales, band, window=10,
-                 fine=None, ipopt=None, compile=True, scenarios=None, aggregate="mean"):
+                 fine=None, ipopt=None, compile=True, scenarios=None, aggregate="mean", case_maps=None):
         self.sim, self.model, self.names = simulation, simulation.model, tuple(names)
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
         self.metrics = tuple(metrics)
@@ -596,6 +602,7 @@ class TuningNLP:
         self.n_scenarios, self.n_z, self.n_samples = len(cases), len(self.names), simulation.n_steps + 1
         self.worst = aggregate == "worst" and self.n_scenarios > 1
         self.settling = SETTLING in self.metrics
+        self._maps = case_maps
         self._design_map()
         self._lay_out()
         fines = list(fine) if isinstance(fine, (list, tuple)) else [fine or {}] * self.n_scenarios
@@ -681,11 +688,15 @@ class TuningNLP:
         """Scenario ``c``: its rollout (appended to ``symbols`` and ``data``)
         and the expansion of its outputs."""
         p_base = self.parameter(f"params:{c}")
-        p = p_base + ca.mtimes(self.D, self.sym.v[self.variables["z"]])
+        p, D = p_base + ca.mtimes(self.D, self.sym.v[self.variables["z"]]), self.D
+        if self._maps is not None:
+            offset, scale = (np.asarray(a, float) for a in self._maps[c])
+            p, D = offset + scale * p, scale[:, None] * self.D
         outputs, filtered, rows = self._recorded()
         if not outputs:
-            return ScenarioRollout(c, sim, p_base, p, None, None, rows, fine)
-        sens, inputs, slot = self._sensitivity(outputs, base, compile, *([sim] if self.n_scenarios > 1 else []))
+            return ScenarioRollout(c, sim, p_base, p, D, None, None, rows, fine)
+        sens, inputs, slot = self._sensitivity(outputs, base, compile, *([sim] if self.n_scenarios > 1 else []),
+                                               **({"D": D} if self._maps is not None else {}))
         rollout = _CachedRollout(sens, inputs, self.n_z, [rows["output", r] for r in filtered], sim.dt, slot)
         self._rollouts.append(rollout)
         no, M, nz, ez = len(rows), self.n_samples, self.n_z, self.sym.ez
@@ -694,7 +705,7 @@ class TuningNLP:
         data += list(rollout(p))
         I = ca.DM.eye(no)
         Ye = Yd + ca.mtimes(ca.kron(ez.T, I), Jd) + 0.5 * ca.mtimes(ca.kron(ca.kron(ez, ez).T, I), Hd)
-        return ScenarioRollout(c, sim, p_base, p, Ye, Yd, rows, fine)
+        return ScenarioRollout(c, sim, p_base, p, D, Ye, Yd, rows, fine)
 
     def _solvers(self, f, g, symbols, data, ipopt):
         """The IPOPT solvers of f and g with exact derivative Functions."""
@@ -756,16 +767,18 @@ class TuningNLP:
         """The parameter vector at the parameter dict ``base``."""
         return self.model.param_vector(base)
 
-    def _sensitivity(self, outputs, base, compile, sim=None):
+    def _sensitivity(self, outputs, base, compile, sim=None, D=None):
         """(function, inputs, slot): the (compiled) :func:`sensitivity_rollout`
         of the output rows ``outputs`` and its fixed inputs; ``inputs[slot]``
         is replaced by the parameter vector at each evaluation. ``sim``: the
-        scenario's simulation (default: the problem's)."""
+        scenario's simulation (default: the problem's); ``D``: its parameter
+        directions (default: :attr:`D`)."""
         from ...sim.compile import compiled
         sim, model = sim or self.sim, self.model
         sens = sensitivity_rollout(model, sim.n_steps, self.n_z, outputs, sim.method, bool(self._road))
         sens = compiled(sens) if compile else sens
-        inputs = [model.initial_state, np.zeros((model.u.numel(), sim.n_steps)), None, None, self.D, sim.dt]
+        inputs = [model.initial_state, np.zeros((model.u.numel(), sim.n_steps)), None, None,
+                  self.D if D is None else D, sim.dt]
         if not self._road:
             inputs[2] = np.array(sim.disturbance(base))  # fixed: the model parameters do not move the road
             return sens, inputs, 3

@@ -174,6 +174,10 @@ class TuningProblem:
         """The metrics dict the report shows (one scenario: ``metrics`` itself)."""
         return metrics
 
+    def nominal(self, trajectory):
+        """The nominal design's trajectory of an evaluation's trajectories (one case: itself)."""
+        return trajectory
+
     def rank(self, metrics, weights=None, limits=None):
         value, excess = self.score(metrics, weights, limits)
         return (excess > FEASIBILITY, excess if excess > FEASIBILITY else value)

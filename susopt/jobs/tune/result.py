@@ -1,18 +1,20 @@
-"""The result of ``susopt tune``: result.json, trajectory.csv (pareto.csv) and the figures."""
+"""The result of ``susopt tune``: result.json, trajectory.csv (pareto.csv, uncertainty.csv) and the figures."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from ...output.results import Result
-from .figures import comparison_figure, pareto_figure
+from .figures import comparison_figure, pareto_figure, uncertainty_figure
 
 
 @dataclass
 class TuneResult(Result):
     """What :func:`tune` returns: the numbers of ``result.json`` as attributes
     (:meth:`as_dict`), the baseline and tuned trajectories, the per-start
-    records and the Pareto front. Nothing is written until :meth:`save`."""
+    records and the Pareto front; under ``[tune.uncertainty]`` the
+    ``uncertainty`` block (the Monte-Carlo check) and its ``samples``
+    (:class:`susopt.analysis.montecarlo.MonteCarlo`). Nothing is written until :meth:`save`."""
 
     status: str
     variables: dict
@@ -27,10 +29,13 @@ class TuneResult(Result):
     scenarios: dict | None = None
     trajectories: dict = field(repr=False, default_factory=dict)
     figure_options: dict = field(repr=False, default_factory=dict)
+    uncertainty: dict | None = None
+    samples: object = field(repr=False, default=None)
 
     @property
     def feasible(self) -> bool:
-        return all(c["satisfied"] for c in self.constraints.values())
+        chance = (self.uncertainty or {}).get("tuned", {}).get("chance_constraints", {})
+        return all(c["satisfied"] for c in self.constraints.values()) and all(c["met"] for c in chance.values())
 
     def as_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("status", "variables", "baseline", "tuned", "objective",
@@ -40,6 +45,8 @@ class TuneResult(Result):
         if self.scenarios is not None:
             out["aggregate"] = self.figure_options["aggregate"]
             out["scenarios"] = self.scenarios
+        if self.uncertainty is not None:
+            out["uncertainty"] = self.uncertainty
         out["units"] = self.units
         return out
 
@@ -60,17 +67,23 @@ class TuneResult(Result):
         return None if self.pareto is None else pd.DataFrame(self.pareto)
 
     def plot(self) -> dict:
-        """Figures (not saved): ``comparison`` and, with a front, ``pareto``."""
+        """Figures (not saved): ``comparison``, with a front ``pareto``, under
+        ``[tune.uncertainty]`` ``uncertainty`` (the Monte-Carlo histograms)."""
         figures = {"comparison": comparison_figure(self)}
         if self.pareto:
             figures["pareto"] = pareto_figure(self)
+        if self.samples is not None:
+            figures["uncertainty"] = uncertainty_figure(self.samples, self.uncertainty)
         return figures
 
     command = "tune"
 
     def _write(self, folder) -> None:
-        """result.json, trajectory.csv (and pareto.csv); the figures: comparison.png (pareto.png)."""
+        """result.json, trajectory.csv (pareto.csv, uncertainty.csv); the figures: comparison.png (pareto.png,
+        uncertainty.png)."""
         folder.json("result.json", self.as_dict())
         folder.csv("trajectory.csv", self.to_frame())
         if self.pareto:
             folder.csv("pareto.csv", self.pareto_frame())
+        if self.samples is not None:
+            folder.csv("uncertainty.csv", self.samples.frame())

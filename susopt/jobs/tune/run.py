@@ -32,6 +32,7 @@ import numpy as np
 
 from ...metrics import registry as _metrics
 from . import nlp as _nlp
+from . import robust as _robust
 from .problem import CONVERGED, FEASIBILITY, ScenarioProblem, TuningProblem
 from .result import TuneResult
 from .spec import Spec, parse, road_table, section
@@ -85,6 +86,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     status = "optimal" if feasible and records[best]["converged"] else ("feasible" if feasible else "infeasible")
     variables = {k: problem.design(z)[k] for k in problem.names}
     base_metrics, base_traj = search.baseline
+    uncertainty, samples = _uncertainty(problem, spec, z, base_metrics, tuned)
+    status = "infeasible" if uncertainty and _robust.unmet(uncertainty) else status
     return TuneResult(
         status=status, variables=variables, baseline=problem.summary(base_metrics), tuned=problem.summary(tuned),
         objective={"baseline": problem.score(base_metrics)[0], "tuned": value,
@@ -100,8 +103,20 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
         scenarios=_scenario_report(problem, base_metrics, tuned) if spec.scenarios else None,
         trajectories=({f"{c.name}: {k}": traj[c.name] for c in spec.scenarios
                        for k, traj in (("baseline", base_traj), ("tuned", tuned_traj))} if spec.scenarios
-                      else {"baseline": base_traj, "tuned": tuned_traj}),
-        figure_options=_figure_options(config, spec))
+                      else {"baseline": problem.nominal(base_traj), "tuned": problem.nominal(tuned_traj)}),
+        figure_options=_figure_options(config, spec), uncertainty=uncertainty, samples=samples)
+
+
+def _uncertainty(problem, spec, z, baseline, tuned):
+    """(block, samples): the ``uncertainty`` block of result.json and the
+    Monte-Carlo samples (:func:`susopt.jobs.tune.robust.check`), or (None,
+    None) without ``[tune.uncertainty]``; robust = "worst" adds its covering points."""
+    if spec.robust is None:
+        return None, None
+    block, samples = _robust.check(problem, spec, problem.params, problem.design(z))
+    if isinstance(problem, _robust.PointsProblem):
+        block["points"] = problem.points_report(problem.design(z), baseline, tuned)
+    return block, samples
 
 
 def _problem(config, simulation, params, spec, band, controllers):
@@ -121,6 +136,9 @@ def _problem(config, simulation, params, spec, band, controllers):
         from . import closed_loop as control_tuning
         ctrl = next(c for c in control_tuning.controllers_of(config) if c.name == spec.controller)
         return config, spec, control_tuning.ClosedLoopProblem(simulation, params, spec, band, file, ctrl)
+    robust = _robust.problem(simulation, params, spec, band, file)
+    if robust is not None:
+        return config, spec, robust
     if spec.scenarios:
         return config, spec, ScenarioProblem(simulation, params, spec, band, file)
     return config, spec, TuningProblem(simulation, params, spec, band, file)

@@ -14,6 +14,7 @@ from ...config.excitation import ROAD_SCHEMAS
 from ...config.schema import SCHEMAS, Key, Table, interval, join_dotted, register
 from ...errors import hint
 from . import nlp as _nlp
+from . import robust_spec as _robust
 
 AGGREGATES = ("worst", "mean")
 """``[tune] aggregate``: minimise the largest scenario objective, or their weighted mean."""
@@ -49,7 +50,7 @@ TUNE = register(
         f"a seeded Latin hypercube): at least `starts`, at most {MAX_SAMPLES}, and samples x time steps within "
         "the search budget of 2e8"),
     Key("max_evaluations", "int", 60, doc="controller tuning, derivative-free: closed-loop runs per start",
-        check=interval(2, 100000, "between 2 and 100000")))
+        check=interval(2, 100000, "between 2 and 100000")), *_robust.KEYS)
 register("tune.objective", "Objective terms: metric = weight.",
          entries=Key("<metric>", doc="weight of the metric's term ([Metrics](metrics.md); stationary metrics on "
                      "an ISO 8608 road)", check=_weight))
@@ -59,7 +60,8 @@ register("tune.variables", "Design variables: name = [lower, upper], lower < upp
                      "(quoted or dotted), or a controller parameter \"controllers.<name>.<parameter>\" "
                      "([Control](guide/control.md))"))
 register("tune.constraints", "Upper limits: metric = limit, in the metric's unit.",
-         entries=Key("<metric>", unit="the metric's", doc="upper limit on the metric", check=_limit))
+         entries=Key("<metric>", "float|table", unit="the metric's", doc="upper limit on the metric, or a chance "
+                     "constraint { max = ..., probability = ... } under [tune.uncertainty]", check=_limit))
 register("tune.pareto", "A Pareto front of the objective against a second metric (epsilon constraints).",
          Key("metric", "str", doc="the second metric (not in the objective)"),
          Key("points", "int", 9, doc="points of the front", check=interval(2, 200, "between 2 and 200")))
@@ -100,6 +102,8 @@ class Spec:
     max_evaluations: int = _default("max_evaluations")
     scenarios: tuple = ()
     aggregate: str = _default("aggregate")
+    robust: _robust.RobustSpec | None = None
+    """The spreads, robust mode and chance constraints (:mod:`susopt.jobs.tune.robust_spec`), or None."""
 
 
 def section(config) -> Spec:
@@ -115,6 +119,7 @@ def parse(table, config) -> Spec:
     aggregate = TUNE.key("aggregate").read(table)
     scenarios = _tune_scenarios(table, config, variables, metric_key)
     _check_combinations(table, variables, objective, scenarios, controller)
+    robust = _robust.parse(table, config, variables)
     ctable = TUNE.key("constraints").read(table)
     constraints = {name: _read_limit(ctable, name, metric_key) for name in ctable.data}
     pareto = _pareto(table, objective, scenarios, metric_key)
@@ -122,7 +127,7 @@ def parse(table, config) -> Spec:
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
     table.finish()
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
-                evaluations, scenarios, aggregate)
+                evaluations, scenarios, aggregate, robust)
 
 
 def _metric_checker(table, config):
@@ -171,6 +176,9 @@ def _objective(table, metric_key) -> dict:
 def _read_limit(ctable, name: str, metric_key) -> float:
     """One upper limit of a ``constraints`` table (of ``[tune]`` or of a scenario)."""
     metric_key(ctable, name, name)
+    if isinstance(ctable.data.get(name), dict):
+        raise ctable.error(name, "a chance constraint { max, probability } belongs in [tune.constraints] "
+                           "(with [tune.uncertainty]); give a number here")
     return SCHEMAS[ctable.schema].entries.read(ctable, name=name)
 
 
