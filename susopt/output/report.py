@@ -526,6 +526,8 @@ def _tune(folder: _Folder, page: _Page):
         _tune_scenarios(page, r)
     if r.get("pareto"):
         _pareto(page, r)
+    if r.get("uncertainty"):
+        _population(page, r["uncertainty"], units, {d: ("result.json", "uncertainty", d) for d in ("baseline", "tuned")})
     if r.get("starts"):
         _starts(page, r)
 
@@ -633,10 +635,58 @@ def _columns(folder: _Folder, name: str, wanted) -> dict[str, list[float]]:
     return {h: [_float(r[j]) for r in rows] for j, h in enumerate(names) if h in wanted}
 
 
+POPULATION_STATISTICS = ("mean", "std", "p01", "p05", "p50", "p95", "p99")
+"""Per-metric statistics of a Monte-Carlo check, in the order shown."""
+
+
+def _population(page: _Page, block: dict, units: dict, designs: dict) -> None:
+    """The Monte-Carlo section: the yield of each design with its interval,
+    per metric and design the statistics over the samples, the chance
+    constraints. ``designs``: design name -> the key path of its summary in
+    the JSON file (``block[name]`` holds it)."""
+    facts = []
+    for d, src in designs.items():
+        s = block.get(d) or {}
+        low, high = (s.get("yield_ci95") or [None, None])[:2]
+        facts.append((f"yield ({d})" if len(designs) > 1 else "yield",
+                      _num_inline(s.get("yield"), (*src, "yield"), 100.0) + " % (95 % Wilson interval "
+                      + _num_inline(low, (*src, "yield_ci95", 0), 100.0) + " to "
+                      + _num_inline(high, (*src, "yield_ci95", 1), 100.0) + " %)"))
+    names = list(designs)
+    first = block.get(names[0]) or {}
+    facts.append(("samples", _num_inline(first.get("samples"), (*designs[names[0]], "samples"))))
+    rows = []
+    for m in first.get("metrics", {}):
+        for d, src in designs.items():
+            stats = block[d]["metrics"][m]
+            shown, factor = scale(units.get(m), [stats.get("p50")])
+            rows.append([_cell(_label(m)), _cell(d), _cell(shown, "unit"),
+                         *(_num(stats.get(k), (*src, "metrics", m, k), factor) for k in POPULATION_STATISTICS)])
+    parts = [_facts(facts), _table(["metric", "design", "unit", *POPULATION_STATISTICS], rows, "values")]
+    last = names[-1]
+    chance = (block.get(last) or {}).get("chance_constraints") or {}
+    if chance:
+        src = (*designs[last], "chance_constraints")
+        crow = [[_cell(_label(m)), _num(c.get("limit"), (*src, m, "limit")),
+                 _num(c.get("probability"), (*src, m, "probability")),
+                 _num(c.get("monte_carlo"), (*src, m, "monte_carlo")),
+                 _raw(_badge("met" if c.get("met") else "not met", "good" if c.get("met") else "bad"))]
+                for m, c in chance.items()]
+        parts.append(_table(["chance constraint", "limit", "probability", "Monte-Carlo fraction", "status"], crow))
+        page.notes += [f"the chance constraint on {m} is not met: P = {c.get('monte_carlo'):.4g} < "
+                       f"{c.get('probability'):g}" for m, c in chance.items() if not c.get("met")]
+    page.add("population", "Monte-Carlo check over the parameter spreads", *parts)
+
+
 def _sweep(folder: _Folder, page: _Page):
-    """Sections of ``susopt sweep``: size, variables, limits, best designs, sensitivities."""
+    """Sections of ``susopt sweep``: size, variables, limits, best designs, sensitivities;
+    a yield study (``method = "monte_carlo"``): the population's statistics."""
     s = folder.json("sweep.json")
     if s is None:
+        return
+    if s.get("method") == "monte_carlo":
+        page.summary.append(f"yield of the config's design over {s.get('samples'):,} samples")
+        _population(page, {"design": s}, s.get("units", {}), {"design": ("sweep.json",)})
         return
     sens = folder.csv("sensitivity.csv")
     variables = list(dict.fromkeys(r[0] for r in sens[1])) if sens and sens[1] else []
@@ -1026,6 +1076,8 @@ CAPTIONS = {
                   "time steps (log–log), with guide lines of the expected slopes.",
     "frequency_response": "Transmissibility magnitudes from the state space against frequency (log–log); "
                           "dashed vertical lines at the modes.",
+    "uncertainty": "Monte-Carlo check: per metric the histogram of the samples of the parameter spreads "
+                   "(baseline and tuned design on the same population members), limits as dotted lines.",
     "heatmap": "Each metric over the two swept variables; contours in white, limits as lines, the best "
                "design starred.",
     "scatter": "Each metric against each variable over the sampled designs; limits as lines, the best design "

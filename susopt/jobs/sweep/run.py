@@ -48,7 +48,8 @@ from .conditions import aggregate
 from .distributed import dask_available, run_dask
 from .evaluate import Sweep
 from .result import SweepResult
-from .spec import LIFT_OFF, ROAD, SweepSpec, is_stationary, road_unit, section
+from . import yield_study
+from .spec import LIFT_OFF, ROAD, SweepSpec, YieldSpec, is_stationary, road_unit, section
 
 
 def sensitivity(spec: SweepSpec, evaluate) -> dict[str, np.ndarray]:
@@ -128,9 +129,13 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
     chunks on instead; ``progress(done, total)``, if given, is called with the
     number of designs done (resumed ones included) after every chunk. A
     KeyboardInterrupt is re-raised saying how many chunks the checkpoint keeps.
+    With ``method = "monte_carlo"`` the config's design is evaluated over the
+    ``[sweep.uncertainty]`` population instead (:mod:`susopt.jobs.sweep.yield_study`).
     """
     config = load(config)
     spec = section(config)
+    if isinstance(spec, YieldSpec):  # method = "monte_carlo": one design over a population
+        return yield_study.run(config, spec)
     if scheduler and not dask_available():
         raise ModuleNotFoundError("--scheduler needs dask.distributed", name="distributed")
     if scheduler and not config.path.is_file():

@@ -28,6 +28,7 @@ from ...analysis.sampling import (
     check_sobol_samples,
 )
 from ...config import budget
+from ...config import uncertainty as _uncertainty
 from ...config.excitation import FIELDS, ROAD_SCHEMAS
 from ...config.scenarios import Scenario, declare as declare_scenarios, parse as parse_scenarios
 from ...config.schema import SCHEMAS, Derived, Key, Table, interval, join_dotted, positive, register
@@ -55,11 +56,18 @@ SAMPLES = {"lhs": 1000, "sobol": 1024}
 MAX_AXIS = 10 ** 7
 """Most values of one grid axis (the plan's memory and work budgets apply too)."""
 
+MONTE_CARLO = "monte_carlo"
+"""``[sweep] method``: the config's design at the samples of ``[sweep.uncertainty]`` (a yield study)."""
+NOT_MONTE_CARLO = ("variables", "scenarios", "aggregate", "samples", "seed", "best", "sensitivity_step", "chunk")
+"""``[sweep]`` keys of a plan of designs, refused with ``method = "monte_carlo"``."""
+
 SWEEP = register(
     "sweep", "`susopt sweep`: a plan of designs of the config, evaluated at once ([Sweeps](sweep.md)).",
     Key("method", "str", "grid", doc="grid: full factorial (the last variable fastest); oat: each variable "
         "through its values, the others at the config's; lhs: Latin hypercube; sobol: Saltelli's A, B, AB_i "
-        "blocks of a scrambled Sobol sequence", choices=METHODS),
+        "blocks of a scrambled Sobol sequence; monte_carlo: the config's design at the [sweep.uncertainty] "
+        "samples (a yield study, [Design under uncertainty](uncertainty.md))", choices=(*METHODS, MONTE_CARLO)),
+    Key("uncertainty", "table", None, doc="method = monte_carlo: the parameter spreads sampled"),
     Key("metrics", "list[str]", Derived("every metric of the model and road"),
         doc="metric keys to record ([Metrics](metrics.md)); on an ISO 8608 road also the stationary ones"),
     Key("variables", "table", doc="the swept quantities"),
@@ -91,6 +99,8 @@ register("sweep.variables.<variable>", "One swept quantity: {min, max} (lhs, sob
              choices=("linear", "log")))
 register("sweep.constraints", "Upper limits: metric = limit; a design is feasible when every limit holds.",
          entries=Key("<metric>", unit="the metric's", doc="upper limit on a metric of the sweep", check=positive))
+_uncertainty.declare("sweep", "Parameter spreads of a yield study (method = \"monte_carlo\"): the population "
+                     "the config's design is evaluated over.")
 declare_scenarios("sweep", "One design case of the sweep: its parameters and road; its values are the "
                   "SCENARIO.METRIC columns, their aggregate the plain metric columns.")
 
@@ -191,18 +201,18 @@ def parse(table: Table, config) -> SweepSpec:
     """Validate the [sweep] table (:data:`SWEEP`), then the plan against the
     budgets and the integrator's stability at every design."""
     method = SWEEP.key("method").read(table)
+    if method == MONTE_CARLO:
+        return _yield_spec(table, config)
+    if "uncertainty" in table:
+        raise table.error("uncertainty", f"applies to method = \"{MONTE_CARLO}\" (a yield study of the config's "
+                          "design)")
     available = available_metrics(config.model, config.excitation, config.params)
     metrics = _metric_list(table, config, available)
     vtable = _variables_table(table, config)
     ranged = method in ("lhs", "sobol")
     variables = [_variable(vtable.table(name), name, _key(vtable, name, config), ranged) for name in list(vtable.data)]
     vtable.finish()
-    ctable = SWEEP.key("constraints").read(table)
-    constraints = {}
-    for name in list(ctable.data):
-        if name not in available:
-            raise ctable.error(name, f"not a metric of this sweep{hint(name, available, 'available')}")
-        constraints[name] = SCHEMAS[ctable.schema].entries.read(ctable, name=name)
+    constraints = _constraints(table, available)
     metrics += [m for m in constraints if m not in metrics]
     if any(is_stationary(m) for m in metrics):
         _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
@@ -228,6 +238,53 @@ def parse(table: Table, config) -> SweepSpec:
         _check_stability(case, spec, vtable)
         _check_roads(case, spec, vtable)
     return spec
+
+
+@dataclass(frozen=True)
+class YieldSpec:
+    """A validated ``[sweep]`` table with ``method = "monte_carlo"``: the
+    ``metrics`` recorded, the ``constraints`` (metric -> upper limit) every
+    sample must meet to count towards the yield, and the ``uncertainty``
+    (:class:`susopt.config.uncertainty.Uncertainty`)."""
+
+    metrics: list
+    constraints: dict
+    uncertainty: object
+    method: str = MONTE_CARLO
+
+    def as_dict(self) -> dict:
+        return {"method": self.method, "metrics": self.metrics, "constraints": self.constraints}
+
+
+def _yield_spec(table: Table, config) -> YieldSpec:
+    """The ``[sweep]`` table of a yield study: metrics, limits and ``[sweep.uncertainty]``."""
+    for key in NOT_MONTE_CARLO:
+        if key in table:
+            raise table.error(key, f"does not apply to method = \"{MONTE_CARLO}\" (the config's design at the "
+                              "[sweep.uncertainty] samples; their count and seed are set there)")
+    available = available_metrics(config.model, config.excitation, config.params)
+    metrics = _metric_list(table, config, available)
+    constraints = _constraints(table, available)
+    metrics += [m for m in constraints if m not in metrics]
+    if any(is_stationary(m) for m in metrics):
+        _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
+    uncertainty = _uncertainty.read(table, config)
+    if uncertainty is None:
+        raise table.error("uncertainty", f"method = \"{MONTE_CARLO}\" needs [sweep.uncertainty]: the parameter "
+                          "spreads to sample")
+    table.finish()
+    return YieldSpec(metrics, constraints, uncertainty)
+
+
+def _constraints(table: Table, available) -> dict:
+    """``[sweep.constraints]``: metric -> upper limit, each an available metric."""
+    ctable = SWEEP.key("constraints").read(table)
+    constraints = {}
+    for name in list(ctable.data):
+        if name not in available:
+            raise ctable.error(name, f"not a metric of this sweep{hint(name, available, 'available')}")
+        constraints[name] = SCHEMAS[ctable.schema].entries.read(ctable, name=name)
+    return constraints
 
 
 def _metric_list(table: Table, config, available) -> list[str]:
