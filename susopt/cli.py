@@ -113,8 +113,10 @@ def _tune(config, out, args) -> int:
     if not result.feasible:
         broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
                   for m, c in result.constraints.items() if not c["satisfied"]]
-        raise SolverError(f"no start satisfies the constraints; best design found: {summary}; violated: "
-                          + "; ".join(broken) + f"; written to {out}", "infeasible")
+        chance = result.unmet_chance()
+        what = "no start satisfies the constraints" if broken else "the Monte-Carlo check does not meet a chance constraint"
+        raise SolverError(f"{what}; best design found: {summary}; violated: " + "; ".join(broken + chance)
+                          + f"; written to {out}", "infeasible")
     _err(f"susopt tune: {result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "
          f"{result.objective['tuned']:.6g}; wrote {out}")
     return 0

@@ -34,8 +34,14 @@ class TuneResult(Result):
 
     @property
     def feasible(self) -> bool:
+        return all(c["satisfied"] for c in self.constraints.values()) and not self.unmet_chance()
+
+    def unmet_chance(self) -> list[str]:
+        """One line per chance constraint the Monte-Carlo check of the tuned design does not meet."""
         chance = (self.uncertainty or {}).get("tuned", {}).get("chance_constraints", {})
-        return all(c["satisfied"] for c in self.constraints.values()) and all(c["met"] for c in chance.values())
+        return [f"P({m} <= {c['limit']:g}) = {c['monte_carlo']:.4g} (95 % Wilson interval {c['ci95'][0]:.4g} to "
+                f"{c['ci95'][1]:.4g}) < {c['probability']:g} (tune.constraints.{m})"
+                for m, c in chance.items() if not c["met"]]
 
     def as_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("status", "variables", "baseline", "tuned", "objective",

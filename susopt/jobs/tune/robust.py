@@ -137,9 +137,3 @@ def check(problem_, spec, baseline_params: dict, tuned_params: dict):
              "baseline": mc.summary("baseline"), "tuned": mc.summary("tuned")}
     return block, mc
 
-
-def unmet(block: dict) -> list[str]:
-    """One line per chance constraint the Monte-Carlo check of the tuned design does not meet."""
-    checks = block["tuned"].get("chance_constraints", {})
-    return [f"P({m} <= {c['limit']:g}) = {c['monte_carlo']:.4g} (95 % CI {c['ci95'][0]:.4g} to {c['ci95'][1]:.4g}) "
-            f"< {c['probability']:g}" for m, c in checks.items() if not c["met"]]

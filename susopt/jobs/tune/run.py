@@ -87,7 +87,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     variables = {k: problem.design(z)[k] for k in problem.names}
     base_metrics, base_traj = search.baseline
     uncertainty, samples = _uncertainty(problem, spec, z, base_metrics, tuned)
-    status = "infeasible" if uncertainty and _robust.unmet(uncertainty) else status
+    chance = (uncertainty or {}).get("tuned", {}).get("chance_constraints", {})
+    status = "infeasible" if not all(c["met"] for c in chance.values()) else status
     return TuneResult(
         status=status, variables=variables, baseline=problem.summary(base_metrics), tuned=problem.summary(tuned),
         objective={"baseline": problem.score(base_metrics)[0], "tuned": value,

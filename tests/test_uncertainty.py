@@ -1,0 +1,265 @@
+"""Design under uncertainty: parameter spreads, the Monte-Carlo check with the
+batch kernel, robust tuning over covering points, the yield study of
+``susopt sweep``; each checked against an independent reference (sample
+moments against the declared spreads, the Wilson interval's closed form, a
+plain loop of single simulations at the same samples, a brute-force grid of
+the worst case over the same points), and the bad-input lines."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import susopt
+from susopt.analysis import montecarlo
+from susopt.analysis.uncertainty import Population, Spread, wilson
+from susopt.errors import ConfigError
+
+BASE = open("configs/quarter_car.toml").read().split("# susopt tune:")[0].replace(
+    "t_end = 5.0                  # s", "t_end = 2.0").replace("dt = 0.001                   # s", "dt = 0.002")
+METRICS = ("rms_acceleration", "max_suspension_travel", "max_tire_load_ratio")
+
+
+def _write(tmp_path, text, name="c.toml"):
+    path = tmp_path / name
+    path.write_text(BASE + text)
+    return path
+
+
+# -- populations --------------------------------------------------------------------------
+def test_samples_follow_the_declared_spreads_and_correlation():
+    """Sample means, standard deviations and correlation of 200,000 samples
+    against the declared normal (absolute and percentage), correlated, and
+    uniform spreads, within 5 standard errors of each estimate."""
+    C = np.array([[1.0, 0.6, 0.0], [0.6, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    population = Population((Spread("a", std=2.0), Spread("b", relative=0.1), Spread("c", "uniform", low=1.0,
+                                                                                           high=3.0)), C)
+    n = 200_000
+    X = population.sample({"a": 10.0, "b": 50.0}, n, seed=3)
+    sd = np.array([2.0, 5.0, 2.0 / math.sqrt(12)])
+    assert np.all(np.abs(X.mean(axis=0) - [10.0, 50.0, 2.0]) < 5 * sd / math.sqrt(n))
+    assert np.all(np.abs(X.std(axis=0) / sd - 1) < 5 / math.sqrt(2 * n) * np.array([1, 1, 1.3]))
+    r = np.corrcoef(X[:, 0], X[:, 1])[0, 1]
+    assert abs(r - 0.6) < 5 * (1 - 0.36) / math.sqrt(n)
+    assert X[:, 2].min() >= 1.0 and X[:, 2].max() <= 3.0
+    assert np.allclose(population.covariance({"a": 10.0, "b": 50.0})[:2, :2], [[4.0, 6.0], [6.0, 25.0]])
+
+
+def test_covering_points_lie_on_the_level_ellipsoid():
+    """Sigma points: the centre and ±r on each axis; corners: 2^d points at
+    radius r; r² the chi-square quantile (5.991 for 2 degrees of freedom at 0.95)."""
+    population = Population((Spread("a", std=1.0), Spread("b", std=1.0)))
+    xi, labels = population.points("sigma", 0.95)
+    assert labels == ["centre", "+a", "-a", "+b", "-b"]
+    assert np.allclose(np.linalg.norm(xi[1:], axis=1) ** 2, 5.991464547107979)
+    xi, labels = population.points("corners", 0.95)
+    assert len(xi) == 5 and np.allclose(np.abs(xi[1:]), math.sqrt(5.991464547107979 / 2))
+
+
+@pytest.mark.parametrize("k, n", [(0, 20), (7, 20), (9977, 10000), (10000, 10000)])
+def test_wilson_interval_against_its_closed_form(k, n):
+    """Wilson (1927): (p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n), z = 1.959964."""
+    z, p = 1.959963984540054, k / n
+    centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    expected = ((centre - half) / (1 + z * z / n), (centre + half) / (1 + z * z / n))
+    assert np.allclose(wilson(k, n), expected, rtol=0, atol=1e-12)
+
+
+# -- the Monte-Carlo kernel against single simulations ---------------------------------------
+@pytest.mark.filterwarnings("ignore:settling_time")
+def test_monte_carlo_matches_a_loop_of_single_simulations(tmp_path):
+    """Every sample's metrics from the batch kernel equal a plain
+    Simulation.run of the same parameter values (to 1e-9 relative), and the
+    yield equals the loop's fraction within the limits."""
+    config = susopt.load(_write(tmp_path, ""))
+    population = Population((Spread("sprung_mass", relative=0.1), Spread("damping", std=80.0),
+                             Spread("tire_stiffness", "uniform", low=170000.0, high=210000.0)))
+    limits = {"max_suspension_travel": 0.05}
+    mc = montecarlo.evaluate(config.simulation(compile=False), config.params, {"d": {}}, population, 48, 5,
+                             METRICS, limits, {}, config.band)
+    sim = config.simulation()
+    loop = []
+    for row in mc.parameters["d"]:
+        run = sim.run({**config.params, **dict(zip(population.names, row))})
+        values = run.metrics(config.band)
+        loop.append([values[m] for m in METRICS])
+    loop = np.array(loop)
+    assert np.allclose(mc.values["d"], loop, rtol=1e-9, atol=0)
+    assert mc.summary("d")["yield"] == np.mean(loop[:, 1] <= 0.05)
+    assert 0 < mc.summary("d")["yield"] < 1  # the limit cuts the population
+
+
+# -- the yield study -----------------------------------------------------------------------
+YIELD = """
+[sweep]
+method = "monte_carlo"
+metrics = ["rms_acceleration", "max_suspension_travel"]
+[sweep.constraints]
+max_suspension_travel = 0.05
+[sweep.uncertainty]
+sprung_mass = { std = "10%" }
+damping = { std = 50.0 }
+samples = 400
+seed = 2
+"""
+
+
+def test_yield_study_writes_the_samples_and_the_yield(tmp_path):
+    """sweep.csv one row per sample (parameters, then metrics), sweep.json
+    the yield and its Wilson interval, equal to the table's own fraction."""
+    path = _write(tmp_path, YIELD)
+    result = susopt.sweep(path)
+    out = result.save(tmp_path / "out")
+    frame = result.to_frame()
+    assert list(frame.columns) == ["sample", "sprung_mass", "damping", "rms_acceleration", "max_suspension_travel"]
+    data = json.loads((out / "sweep.json").read_text())
+    ok = int((frame["max_suspension_travel"] <= 0.05).sum())
+    assert data["yield"] == ok / 400 and data["yield_ci95"] == list(wilson(ok, 400))
+    assert {"sweep.csv", "sweep.json", "uncertainty.png"} <= set(result.files)
+    assert abs(frame["sprung_mass"].std() / 30.0 - 1) < 0.15
+
+
+@pytest.mark.parametrize("text, key, problem", [
+    (YIELD.replace('samples = 400', 'samples = 400\nwheelbase = { std = 1.0 }'), "sweep.uncertainty.wheelbase",
+     "unknown"),
+    (YIELD.replace('damping = { std = 50.0 }', 'damping = { std = 50.0, range = [1.0, 2.0] }'),
+     "sweep.uncertainty.damping", "one of std"),
+    (YIELD.replace('{ std = "10%" }', '{ std = "-3%" }'), "sweep.uncertainty.sprung_mass.std", "> 0"),
+    (YIELD.replace('{ std = "10%" }', '{ std = "90%" }'), "sweep.uncertainty", "inadmissible"),
+    (YIELD.replace('method = "monte_carlo"', 'method = "monte_carlo"\nseed = 3'), "sweep.seed", "does not apply"),
+    (YIELD.split("[sweep.uncertainty]")[0], "sweep.uncertainty", "needs [sweep.uncertainty]"),
+    (YIELD.replace('method = "monte_carlo"', 'method = "grid"\n[sweep.variables]\ndamping = { values = [1.0e3] }'),
+     "sweep.uncertainty", "applies to method"),
+])
+def test_bad_spreads_are_refused_with_their_key(tmp_path, text, key, problem):
+    with pytest.raises(ConfigError) as err:
+        susopt.sweep(_write(tmp_path, text))
+    assert key in str(err.value) and problem in str(err.value), str(err.value)
+
+
+def test_identified_estimates_errors_and_correlation_are_read(tmp_path):
+    """from = "identified.json": the estimates as means, the robust standard
+    errors as standard deviations, the correlation; a design variable among
+    them is not sampled."""
+    block = {"parameters": {"damping": {"value": 1100.0, "std_error": 40.0},
+                            "spring_stiffness": {"value": 15000.0, "std_error": 300.0}},
+             "correlation": {"damping": {"damping": 1.0, "spring_stiffness": -0.5},
+                             "spring_stiffness": {"damping": -0.5, "spring_stiffness": 1.0}}}
+    (tmp_path / "identified.json").write_text(json.dumps({"uncertainty": block}))
+    text = YIELD.replace('damping = { std = 50.0 }', 'from = "identified.json"')
+    spec = susopt.sweep.__globals__["section"](susopt.load(_write(tmp_path, text)))
+    population = spec.uncertainty.population
+    assert population.names == ("sprung_mass", "damping", "spring_stiffness")
+    assert np.allclose(population.centre({"sprung_mass": 300.0}), [300.0, 1100.0, 15000.0])
+    assert np.allclose(population.std({"sprung_mass": 300.0}), [30.0, 40.0, 300.0])
+    assert population.correlation[1, 2] == -0.5 and population.correlation[0, 1] == 0.0
+    tune = BASE + """
+[tune]
+objective = "rms_acceleration"
+[tune.variables]
+damping = [500.0, 3000.0]
+[tune.uncertainty]
+from = "identified.json"
+samples = 100
+"""
+    (tmp_path / "t.toml").write_text(tune)
+    from susopt.jobs.tune.spec import section
+    names = section(susopt.load(tmp_path / "t.toml")).robust.uncertainty.names
+    assert names == ("spring_stiffness",)
+
+
+# -- robust tuning ---------------------------------------------------------------------------
+ROBUST = """
+[tune]
+objective = "rms_acceleration"
+robust = "worst"
+samples = 12
+starts = 1
+[tune.variables]
+damping = [500.0, 4000.0]
+[tune.constraints]
+max_suspension_travel = 0.05
+[tune.uncertainty]
+sprung_mass = { std = "10%" }
+damping = { std = "5%" }
+samples = 2000
+seed = 4
+"""
+
+
+def _worst_on_points(sim, params, c, r):
+    """Worst rms acceleration and travel over the sigma points at damping c
+    (the damping's tolerance a relative 5 %, the mass 10 %): plain simulations."""
+    m0 = params["sprung_mass"]
+    points = [(m0, c), (m0 * (1 + 0.1 * r), c), (m0 * (1 - 0.1 * r), c), (m0, c * (1 + 0.05 * r)),
+              (m0, c * (1 - 0.05 * r))]
+    rms, travel = [], []
+    for m, d in points:
+        run = sim.run({**params, "sprung_mass": m, "damping": d})
+        rms.append(np.sqrt(np.mean(run.output("body_acceleration") ** 2)))
+        travel.append(np.abs(run.output("suspension_travel")).max())
+    return max(rms), max(travel)
+
+
+def test_robust_worst_matches_a_brute_force_grid_on_the_same_points(tmp_path):
+    """The tuned design's worst objective over the sigma points is the
+    minimum of a 141-point grid of the worst case over the same points
+    (plain simulations), to the grid's resolution, and the travel limit
+    holds at every point; the Monte-Carlo check reports both designs."""
+    config = susopt.load(_write(tmp_path, ROBUST))
+    result = susopt.tune(config)
+    r = math.sqrt(5.991464547107979)
+    sim = config.simulation()
+    grid = np.linspace(500.0, 4000.0, 141)
+    values = [_worst_on_points(sim, config.params, c, r) for c in grid]
+    feasible = [(rms, c) for c, (rms, travel) in zip(grid, values) if travel <= 0.05]
+    best_rms, best_c = min(feasible)
+    tuned_rms, tuned_travel = _worst_on_points(sim, config.params, result.variables["damping"], r)
+    assert tuned_travel <= 0.05 * (1 + 1e-6)
+    assert tuned_rms <= best_rms * (1 + 1e-6)
+    assert abs(result.variables["damping"] - best_c) <= grid[1] - grid[0]
+    block = result.uncertainty
+    points = block["points"]["points"]
+    assert [p["label"] for p in points] == ["centre", "+sprung_mass", "-sprung_mass", "+damping", "-damping"]
+    assert math.isclose(points[3]["parameters"]["damping"], result.variables["damping"] * (1 + 0.05 * r))
+    assert math.isclose(max(p["tuned"]["rms_acceleration"] for p in points), tuned_rms, rel_tol=1e-9)
+    for design in ("baseline", "tuned"):
+        assert 0 <= block[design]["yield"] <= 1 and block[design]["samples"] == 2000
+    out = result.save(tmp_path / "out")
+    frame = result.samples.frame()
+    assert {"sprung_mass", "baseline.damping", "tuned.damping", "tuned.max_suspension_travel"} <= set(frame.columns)
+    assert (out / "uncertainty.csv").is_file() and (out / "uncertainty.png").is_file()
+
+
+def test_an_unmet_chance_constraint_exits_3(tmp_path, capsys):
+    """A nominal tune holds the limit at the nominal design only: about half
+    the population exceeds it, and the Monte-Carlo check says the chance
+    constraint is not met (exit 3), the files written all the same."""
+    from susopt.cli import main
+    text = ROBUST.replace('robust = "worst"\n', "").replace(
+        "max_suspension_travel = 0.05", "max_suspension_travel = { max = 0.05, probability = 0.99 }")
+    text = text.replace('objective = "rms_acceleration"', 'objective = "rms_acceleration"\nsamples = 8')
+    text = text.replace("samples = 12\n", "")
+    path = _write(tmp_path, text)
+    code = main(["tune", str(path), "--out", str(tmp_path / "out")])
+    assert code == 3
+    data = json.loads((tmp_path / "out" / "result.json").read_text())
+    check = data["uncertainty"]["tuned"]["chance_constraints"]["max_suspension_travel"]
+    assert check["met"] is False and check["monte_carlo"] < 0.99
+    assert "chance constraint" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, key", [
+    (ROBUST.replace("[tune.uncertainty]", "[tune.nothing]").split("[tune.nothing]")[0], "tune.robust"),
+    (ROBUST.replace('damping = { std = "5%" }', "damping = { range = [900.0, 1100.0] }"),
+     "tune.uncertainty.damping.range"),
+    (ROBUST.replace('robust = "worst"', 'robust = "worst"\nobjective = "settling_time"').replace(
+        'objective = "rms_acceleration"\n', ""), "tune.robust"),
+])
+def test_bad_robust_tables_are_refused(tmp_path, text, key):
+    with pytest.raises(ConfigError) as err:
+        susopt.tune(_write(tmp_path, text))
+    assert key in str(err.value), str(err.value)
