@@ -18,6 +18,7 @@ nav:
       - "Nonlinear force elements": nonlinear.md
       - "Stationary random-road metrics": stationary.md
       - "Identification from measured data": identify.md
+      - "Design under uncertainty: yield, robust tuning": uncertainty.md
   - Reference:
       - cli.md
       - "Study report (report.html)": report.md
