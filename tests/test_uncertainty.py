@@ -263,3 +263,40 @@ def test_bad_robust_tables_are_refused(tmp_path, text, key):
     with pytest.raises(ConfigError) as err:
         susopt.tune(_write(tmp_path, text))
     assert key in str(err.value), str(err.value)
+
+
+@pytest.mark.filterwarnings("ignore::susopt.SusoptWarning")
+def test_a_yield_study_samples_an_identification(tmp_path):
+    """identify on a synthetic quarter-car rig record with AR(1) noise, then
+    a yield study from = its identified.json: the population is the
+    identified normal (estimates, robust standard errors, correlation), and
+    the samples' correlation reproduces it."""
+    import pandas as pd
+    from identify_synthetic import ar1_noise, quarter_car_outputs, road
+    truth = {"sprung_mass": 300.0, "unsprung_mass": 60.0, "spring_stiffness": 16000.0, "damping": 1000.0,
+             "tire_stiffness": 190000.0, "tire_damping": 0.0}
+    t = np.arange(3000) / 1000.0
+    zr = road(t)
+    y = quarter_car_outputs(truth, t, zr, ("body_acceleration", "suspension_travel"))
+    rng = np.random.default_rng(5)
+    pd.DataFrame({"t": t, "zr": zr, "acc": y[0] + ar1_noise(rng, t.size, 0.05, 0.9),
+                  "travel": y[1] + ar1_noise(rng, t.size, 2e-4, 0.9)}).to_csv(tmp_path / "rig.csv", index=False)
+    identified = susopt.identify({
+        "model": {"kind": "quarter_car", "params": {"spring_stiffness": 12000.0, "damping": 1500.0}},
+        "identify": {"data": str(tmp_path / "rig.csv"), "inputs": {"road": "zr"},
+                     "outputs": {"body_acceleration": {"column": "acc", "weight": 20.0},
+                                 "suspension_travel": {"column": "travel", "weight": 5000.0}},
+                     "variables": {"spring_stiffness": [1e3, 1e5], "damping": [10.0, 1e4]}}})
+    identified.save(tmp_path / "id")
+    text = YIELD.replace('sprung_mass = { std = "10%" }\ndamping = { std = 50.0 }',
+                         'from = "id/identified.json"').replace("samples = 400", "samples = 4000")
+    result = susopt.sweep(_write(tmp_path, text))
+    population = result.spec.uncertainty.population
+    names = ("spring_stiffness", "damping")
+    assert population.names == names
+    estimates = identified.parameters
+    assert np.allclose(population.centre({}), [estimates[n]["value"] for n in names], rtol=1e-12)
+    assert np.allclose(population.std({}), [estimates[n]["std_error_robust"] for n in names], rtol=1e-12)
+    frame = result.to_frame()
+    r = np.corrcoef(frame["spring_stiffness"], frame["damping"])[0, 1]
+    assert abs(r - population.correlation[0, 1]) < 5 * (1 - population.correlation[0, 1] ** 2) / math.sqrt(4000)
