@@ -300,3 +300,45 @@ def test_a_yield_study_samples_an_identification(tmp_path):
     frame = result.to_frame()
     r = np.corrcoef(frame["spring_stiffness"], frame["damping"])[0, 1]
     assert abs(r - population.correlation[0, 1]) < 5 * (1 - population.correlation[0, 1] ** 2) / math.sqrt(4000)
+
+
+# -- first-order moments -------------------------------------------------------------------------
+SMALL = Population((Spread("sprung_mass", relative=0.01), Spread("damping", relative=0.01),
+                    Spread("tire_stiffness", std=1000.0)))
+
+
+@pytest.mark.filterwarnings("ignore:settling_time")
+def test_first_order_gradients_equal_central_differences(tmp_path):
+    """The exact sensitivities (the sensitivity model's rollout) against central
+    differences of plain simulations (relative step 1e-5: truncation about
+    1e-10, round-off about 1e-9 of the metric), for an RMS and a peak metric."""
+    from susopt.analysis import first_order
+    config = susopt.load(_write(tmp_path, ""))
+    sim = config.simulation()
+    cov = SMALL.covariance(config.params)
+    fo = first_order.moments(config.simulation(compile=False), SMALL, config.params, METRICS)
+    for metric in ("rms_acceleration", "max_suspension_travel"):
+        grad = []
+        for name in SMALL.names:
+            h = 1e-5 * config.params[name]
+            up = sim.run({**config.params, name: config.params[name] + h}).metrics(config.band)[metric]
+            down = sim.run({**config.params, name: config.params[name] - h}).metrics(config.band)[metric]
+            grad.append((up - down) / (2 * h))
+        grad = np.array(grad)
+        assert fo[metric]["std"] == pytest.approx(math.sqrt(grad @ cov @ grad), rel=1e-5), metric
+        assert fo[metric]["mean"] == pytest.approx(sim.run(config.params).metrics(config.band)[metric], rel=1e-12)
+
+
+def test_first_order_std_matches_the_sample_std_for_a_small_spread(tmp_path):
+    """For a 1 % spread the first-order sigma equals the sample sigma of
+    10,000 Monte-Carlo samples within 4 % (the sample sigma's own standard
+    error is 0.7 %; a peak's argmax moving adds second-order terms)."""
+    config = susopt.load(_write(tmp_path, ""))
+    mc = montecarlo.evaluate(config.simulation(compile=False), config.params, {"d": {}}, SMALL, 10_000, 1,
+                             METRICS + ("settling_time",), {}, {}, config.band)
+    stats = mc.summary("d")["metrics"]
+    assert "first_order_std" not in stats["settling_time"]  # not smooth: no first-order moment
+    for metric in METRICS:
+        s = stats[metric]
+        assert s["first_order_std"] == pytest.approx(s["std"], rel=0.04), metric
+        assert s["first_order_mean"] == pytest.approx(s["mean"], rel=1e-3), metric

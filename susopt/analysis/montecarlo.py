@@ -23,7 +23,7 @@ the metric's empirical ``probability``-quantile,
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -95,7 +95,8 @@ class MonteCarlo:
     ``metrics``, and per design (e.g. ``"baseline"``, ``"tuned"``) the
     parameter values ``parameters[design]`` (samples × names) and metric
     values ``values[design]`` (samples × metrics); ``limits`` metric ->
-    upper limit, ``chance`` metric -> probability."""
+    upper limit, ``chance`` metric -> probability; ``first_order``: per
+    design the first-order moments (:func:`susopt.analysis.first_order.moments`)."""
 
     names: tuple
     metrics: tuple
@@ -103,6 +104,7 @@ class MonteCarlo:
     values: dict
     limits: dict
     chance: dict
+    first_order: dict = field(default_factory=dict)
 
     @property
     def samples(self) -> int:
@@ -121,11 +123,16 @@ class MonteCarlo:
 
     def summary(self, design: str) -> dict:
         """``yield``, ``yield_ci95`` (Wilson), ``samples``, per metric its
-        statistics (:func:`susopt.analysis.uncertainty.describe`) and per
-        chance constraint :meth:`chance_check`."""
+        statistics (:func:`susopt.analysis.uncertainty.describe`) and, where
+        it has one, its first-order ``first_order_mean`` and ``first_order_std``
+        (:mod:`susopt.analysis.first_order`), per chance constraint :meth:`chance_check`."""
         ok = self.meets(design)
+        first = self.first_order.get(design, {})
         out = {"yield": float(ok.mean()), "yield_ci95": list(wilson(int(ok.sum()), self.samples)),
-               "samples": self.samples, "metrics": {m: describe(self.column(design, m)) for m in self.metrics}}
+               "samples": self.samples,
+               "metrics": {m: {**describe(self.column(design, m)),
+                               **({"first_order_mean": first[m]["mean"], "first_order_std": first[m]["std"]}
+                                  if m in first else {})} for m in self.metrics}}
         if self.chance:
             out["chance_constraints"] = {m: self.chance_check(design, m) for m in self.chance}
         return out
@@ -168,17 +175,20 @@ def evaluate(simulation, model_params: dict, designs: dict, population, samples:
     """Evaluate ``samples`` members (``seed``) of ``population`` at each
     design of ``designs`` (name -> parameter overrides of ``model_params``)
     on ``simulation``: the metric values of every sample, measured with the
-    kernel (module doc). ``limits``: metric -> upper limit; ``chance``:
-    metric -> probability."""
+    kernel (module doc), and the first-order moments of the smooth metrics
+    at each design. ``limits``: metric -> upper limit; ``chance``: metric ->
+    probability."""
+    from .first_order import moments
     xi = population.standard(samples, seed)
     evaluator = SampleEvaluator(simulation, metrics, band, len(xi))
     model = simulation.model
     columns = [model.param_names.index(n) for n in population.names]
-    parameters, values = {}, {}
+    parameters, values, first = {}, {}, {}
     for name, design in designs.items():
         design = {**model_params, **design}
         parameters[name] = population.values(design, xi)
         P = np.tile(model.param_vector(design), (len(xi), 1))
         P[:, columns] = parameters[name]
         values[name] = evaluator(model.complete(P), design)
-    return MonteCarlo(population.names, tuple(metrics), parameters, values, dict(limits), dict(chance))
+        first[name] = moments(simulation, population, design, metrics)
+    return MonteCarlo(population.names, tuple(metrics), parameters, values, dict(limits), dict(chance), first)
