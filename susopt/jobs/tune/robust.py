@@ -12,6 +12,8 @@ design variable takes the point's value; a design variable with a spread
 scale (1 + r u) for a percentage r, offset s u for an absolute std s — through
 the NLP's case maps, so that its derivatives stay exact.
 
+``robust = "moments"`` and chance constraints: :mod:`susopt.jobs.tune.moments`.
+
 After every tune under ``[tune.uncertainty]`` (robust or nominal) :func:`check`
 evaluates the population at the baseline and the tuned design with the sweep
 kernel (:mod:`susopt.analysis.montecarlo`).
@@ -114,11 +116,17 @@ class PointsProblem(ScenarioProblem):
 
 
 def problem(simulation, params, spec, band: float, file):
-    """The robust tuning problem of ``spec`` (``robust = "worst"``: a
-    :class:`PointsProblem`), or None when the design is nominal."""
-    if spec.robust is None or spec.robust.mode is None:
+    """The robust tuning problem of ``spec``: ``robust = "worst"`` a
+    :class:`PointsProblem`, ``"moments"`` (or chance constraints without a
+    mode) a :class:`susopt.jobs.tune.moments.MomentsProblem`; None when the
+    design is nominal."""
+    robust = spec.robust
+    if robust is None or (robust.mode is None and not robust.chance):
         return None
-    return PointsProblem(simulation, params, spec, band, file)
+    if robust.mode == "worst":
+        return PointsProblem(simulation, params, spec, band, file)
+    from .moments import MomentsProblem
+    return MomentsProblem(simulation, params, spec, band, file)
 
 
 def check(problem_, spec, baseline_params: dict, tuned_params: dict):
@@ -131,7 +139,8 @@ def check(problem_, spec, baseline_params: dict, tuned_params: dict):
     u = robust.uncertainty
     metrics = tuple(dict.fromkeys([*spec.objective, *spec.constraints]))
     designs = {"baseline": baseline_params, "tuned": tuned_params}
-    mc = montecarlo.evaluate(problem_.sim, problem_.params, designs, u.population, u.samples, u.seed, metrics,
+    simulation = getattr(problem_, "plain", problem_.sim)  # the moments' problem simulates a sensitivity model
+    mc = montecarlo.evaluate(simulation, problem_.params, designs, u.population, u.samples, u.seed, metrics,
                              spec.constraints, robust.chance, problem_.band)
     block = {"robust": robust.mode, "population": u.summary(),
              "baseline": mc.summary("baseline"), "tuned": mc.summary("tuned")}

@@ -1,4 +1,4 @@
-"""The robust keys of ``[tune]``: ``robust``, ``points``, ``level``,
+"""The robust keys of ``[tune]``: ``robust``, ``k``, ``points``, ``level``,
 ``[tune.uncertainty]`` and the chance constraints ``{ max = ..., probability = ... }``.
 
 :data:`KEYS` are declared in the ``[tune]`` schema; :func:`parse` reads them
@@ -20,13 +20,16 @@ from ...config.schema import SCHEMAS, Key, Table, interval, positive, register
 from ...errors import AccuracyWarning
 from . import nlp as _nlp
 
-MODES = ("worst",)
-"""``[tune] robust``: the objective and every limit at covering points."""
+MODES = ("worst", "moments")
+"""``[tune] robust``: the objective and every limit at covering points, or on mean + k σ."""
 
 KEYS = (
     Key("robust", "str", None, doc="robust design under [tune.uncertainty]: worst (the objective and every limit "
-        "at points covering the spread, `points` at `level`); none: the nominal design (checked by Monte Carlo "
-        "all the same)", choices=MODES),
+        "at points covering the spread, `points` at `level`) or moments (on mean + k sigma of each metric, first "
+        "order with exact sensitivities); none: the nominal design (checked by Monte Carlo all the same)",
+        choices=MODES),
+    Key("k", default=2.0, doc="robust = moments: the objective and the plain limits on mean + k sigma",
+        check=positive),
     Key("points", "str", "sigma", doc="robust = worst: the covering points, the sigma points (the centre and +-r "
         "along each axis of the standard space, 2d + 1) or the corners (the centre and r (+-1, ..., +-1)/sqrt(d), "
         "2^d + 1), r the radius of the `level` ellipsoid", choices=POINT_SETS),
@@ -41,9 +44,9 @@ KEYS = (
 _uncertainty.declare("tune", "Parameter spreads of the tune: the population a robust tune designs for and "
                      "that the Monte-Carlo check samples for the baseline and the tuned design.")
 register("tune.constraints.<metric>", "A chance constraint: P(metric <= max) >= probability over the "
-         "[tune.uncertainty] population. The tune holds metric <= max at the nominal design (robust = worst: at "
-         "every covering point, a conservative bound when the points' level reaches the probability) and the "
-         "Monte-Carlo check verifies the probability (not met: exit 3).",
+         "[tune.uncertainty] population, tuned on mean + z sigma <= max (z the normal quantile of the probability, "
+         "first order; with robust = worst: max held at every covering point) and verified by the Monte-Carlo "
+         "check (not met: exit 3).",
          Key("max", unit="the metric's", doc="upper limit", check=positive),
          Key("probability", doc="the probability the limit holds with", check=interval(
              0.5, 1, "in [0.5, 1)", high_open=True)))
@@ -51,14 +54,15 @@ register("tune.constraints.<metric>", "A chance constraint: P(metric <= max) >= 
 
 @dataclass(frozen=True)
 class RobustSpec:
-    """The robust part of a ``[tune]`` table: ``mode`` (None or ``"worst"``),
-    the covering ``points`` and their ``level``, the ``uncertainty``
+    """The robust part of a ``[tune]`` table: ``mode`` (None, ``"worst"`` or
+    ``"moments"``), ``k`` (moments: mean + k σ), the covering ``points`` and their ``level``, the ``uncertainty``
     (:class:`susopt.config.uncertainty.Uncertainty`) and the chance
     constraints ``chance`` (metric -> probability; their limits stay in the
     spec's ``constraints``)."""
 
     mode: str | None
     uncertainty: object
+    k: float = 2.0
     points: str = "sigma"
     level: float = 0.95
     chance: dict = field(default_factory=dict)
@@ -74,7 +78,7 @@ def parse(table: Table, config, variables: dict) -> RobustSpec | None:
     designs = [{}] + _corners(model_variables)
     uncertainty = _uncertainty.read(table, config, tuple(variables), designs, runs=2)
     if uncertainty is None:
-        for key in ("robust", "points", "level"):
+        for key in ("robust", "k", "points", "level"):
             if key in table:
                 raise table.error(key, "needs [tune.uncertainty]: the parameter spreads to design for")
         if chance:
@@ -82,17 +86,18 @@ def parse(table: Table, config, variables: dict) -> RobustSpec | None:
                               "population it holds over")
         return None
     _check_combinations(table, mode, chance, variables)
+    k = SCHEMAS["tune"].key("k").read(table)
     points, level = (SCHEMAS["tune"].key(n).read(table) for n in ("points", "level"))
-    for key in ("points", "level"):
-        if key in table and mode != "worst":
-            raise table.error(key, "applies to robust = \"worst\"")
+    for key, needs in (("k", "moments"), ("points", "worst"), ("level", "worst")):
+        if key in table and mode != needs:
+            raise table.error(key, f"applies to robust = \"{needs}\"")
     for metric, p in chance.items():
         expected = (1 - p) * uncertainty.samples
         if expected < 10:
             warnings.warn(f"tune.constraints.{metric}: {uncertainty.samples} samples expect {expected:.3g} "
                           f"failures at probability {p:g}; the Monte-Carlo check needs more samples "
                           "(tune.uncertainty.samples) to tell", AccuracyWarning, stacklevel=2)
-    return RobustSpec(mode, uncertainty, points, level, chance)
+    return RobustSpec(mode, uncertainty, k, points, level, chance)
 
 
 def _chance(table: Table) -> dict:
@@ -129,7 +134,8 @@ def _corners(variables: dict) -> list[dict]:
 
 def _check_combinations(table: Table, mode, chance, variables) -> None:
     """Refuse what robust tuning does not support: scenarios, a Pareto front,
-    controller variables, road variables and settling time in a robust tune."""
+    controller variables, road variables and settling time in a robust tune
+    or with chance constraints, stationary metrics on moments."""
     terms = {*(table.data.get("constraints") or {})}
     objective = table.data.get("objective")
     terms |= {objective} if isinstance(objective, str) else set(objective or {})
@@ -141,10 +147,16 @@ def _check_combinations(table: Table, mode, chance, variables) -> None:
     from .closed_loop import PREFIX
     if any(str(k).startswith(PREFIX) for k in variables):
         raise table.error("uncertainty", "is not supported with controller variables")
-    if any(k in _nlp.ROAD for k in variables) and mode:
+    if any(k in _nlp.ROAD for k in variables) and (mode or chance):
         raise table.error("robust" if mode else "uncertainty", "a road key as a design variable cannot be tuned "
                           "robustly (the points and moments hold the road fixed)")
-    if mode and _nlp.SETTLING in terms:
-        raise table.error("robust", "settling_time cannot be tuned robustly (it is "
-                          "not smooth in the parameters: its last band crossing jumps between lobes); use peak, "
+    moments = mode == "moments" or (mode is None and chance)
+    if moments:
+        stationary = [m for m in terms if m in _nlp.STATIONARY]
+        if stationary:
+            raise table.error("robust" if mode else f"constraints.{next(iter(chance))}", f"{stationary[0]} cannot "
+                              "be tuned on first-order moments yet; use robust = \"worst\"")
+    if (mode or chance) and _nlp.SETTLING in terms:
+        raise table.error("robust" if mode else f"constraints.{next(iter(chance))}", "settling_time cannot be "
+                          "tuned robustly (it is not smooth in the parameters: its last band crossing jumps between lobes); use peak, "
                           "RMS or stationary metrics")

@@ -111,12 +111,15 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
 def _uncertainty(problem, spec, z, baseline, tuned):
     """(block, samples): the ``uncertainty`` block of result.json and the
     Monte-Carlo samples (:func:`susopt.jobs.tune.robust.check`), or (None,
-    None) without ``[tune.uncertainty]``; robust = "worst" adds its covering points."""
+    None) without ``[tune.uncertainty]``; robust = "worst" adds its covering
+    points, the moments' problem its terms."""
     if spec.robust is None:
         return None, None
     block, samples = _robust.check(problem, spec, problem.params, problem.design(z))
     if isinstance(problem, _robust.PointsProblem):
         block["points"] = problem.points_report(problem.design(z), baseline, tuned)
+    if hasattr(problem, "terms_report"):
+        block["moments"] = problem.terms_report(baseline, tuned)
     return block, samples
 
 
