@@ -10,9 +10,10 @@
    single rollout) with ``Trajectory.metrics``, timed on 200 samples and
    scaled to 10,000.
 2. Robust tune: ``robust = "worst"`` with two uncertain parameters (sprung
-   mass 10 %, the damping's own 5 % tolerance; five sigma points) against
-   the nominal tune of the same objective and box (rms acceleration, travel
-   limit), the Monte-Carlo check left out of both (``samples = 2``: the
+   mass 10 %, the damping's own 5 % tolerance; five sigma points) and
+   ``robust = "moments"`` (mean + 2 sigma, the sensitivity-augmented rollout)
+   against the nominal tune of the same objective and box (rms acceleration,
+   travel limit), the Monte-Carlo check left out of both (``samples = 2``: the
    tune's own cost). Each is timed after a warm-up (compile cache), best of two.
 
 Run: ``python benchmarks/bench_uncertainty.py`` (about two minutes).
@@ -79,13 +80,14 @@ def monte_carlo(config) -> None:
 def robust_tune() -> None:
     base = (ROOT / "configs/quarter_car.toml").read_text().split("# susopt tune:")[0]
     times = {}
-    for name, robust in (("nominal", ""), ("worst", 'robust = "worst"')):
+    for name, robust in (("nominal", ""), ("worst", 'robust = "worst"'), ("moments", 'robust = "moments"')):
         path = Path("/tmp") / f"bench_uncertainty_{name}.toml"
         path.write_text(base + TUNE.format(robust=robust))
         susopt.tune(path)  # warm-up
         times[name] = best_of(lambda: susopt.tune(path))
-    print(f"robust tune (worst over 5 sigma points, 2 uncertain parameters) {times['worst']:.2f} s, nominal "
-          f"{times['nominal']:.2f} s: {times['worst'] / times['nominal']:.2f}x")
+    for name in ("worst", "moments"):
+        print(f"robust tune ({name}, 2 uncertain parameters) {times[name]:.2f} s, nominal {times['nominal']:.2f} s: "
+              f"{times[name] / times['nominal']:.2f}x")
 
 
 if __name__ == "__main__":
