@@ -4,11 +4,11 @@
    (configs/quarter_car.toml: 5 s at 1 ms, RK4) with three uncertain
    parameters (sprung mass 10 %, damping 5 %, tyre stiffness uniform),
    evaluated with :func:`susopt.analysis.montecarlo.evaluate` (the batch
-   kernel, built once per check): what a tune under ``[tune.uncertainty]``
-   adds is this check for two designs (baseline and tuned). Against what a
-   user would otherwise write: a loop of :meth:`Simulation.run` (the compiled
-   single rollout) with ``Trajectory.metrics``, timed on 200 samples and
-   scaled to 10,000.
+   kernel, built once per check, and the first-order moments) at two designs
+   (baseline and tuned) on three metrics: what a tune under
+   ``[tune.uncertainty]`` adds. Against what a user would otherwise write: a
+   loop of :meth:`Simulation.run` (the compiled single rollout) with
+   ``Trajectory.metrics``, timed on 200 samples and scaled to 2 × 10,000.
 2. Robust tune: ``robust = "worst"`` with two uncertain parameters (sprung
    mass 10 %, the damping's own 5 % tolerance; five sigma points) and
    ``robust = "moments"`` (mean + 2 sigma, the sensitivity-augmented rollout)
@@ -57,11 +57,12 @@ def best_of(fn, runs=2) -> float:
 def monte_carlo(config) -> None:
     population = Population((Spread("sprung_mass", relative=0.1), Spread("damping", relative=0.05),
                              Spread("tire_stiffness", "uniform", low=170000.0, high=210000.0)))
-    metrics = ("rms_acceleration", "max_suspension_travel", "max_tire_load_ratio", "peak_displacement")
+    metrics = ("rms_acceleration", "max_suspension_travel", "max_tire_load_ratio")
     sim = config.simulation(compile=False)
+    designs = {"baseline": {}, "tuned": {"spring_stiffness": 20000.0, "damping": 1500.0}}
 
     def check():
-        montecarlo.evaluate(sim, config.params, {"design": {}}, population, 10_000, 1, metrics,
+        montecarlo.evaluate(sim, config.params, designs, population, 10_000, 1, metrics,
                             {"max_suspension_travel": 0.05}, {}, config.band)
 
     check()  # warm-up: the kernel's compile cache
@@ -71,10 +72,9 @@ def monte_carlo(config) -> None:
     t0 = time.perf_counter()
     for row in rows:
         single.run({**config.params, **dict(zip(population.names, row))}).metrics(config.band)
-    loop = (time.perf_counter() - t0) / 200 * 10_000
-    print(f"Monte-Carlo check, 10,000 samples x {sim.n_steps} steps: kernel {kernel:.2f} s per design "
-          f"({2 * kernel:.2f} s for baseline and tuned); loop of Simulation.run {loop:.1f} s (scaled from 200): "
-          f"{loop / kernel:.0f}x")
+    loop = (time.perf_counter() - t0) / 200 * 20_000
+    print(f"Monte-Carlo check, 10,000 samples x {sim.n_steps} steps at 2 designs: {kernel:.2f} s; loop of "
+          f"Simulation.run {loop:.1f} s (scaled from 200): {loop / kernel:.0f}x")
 
 
 def robust_tune() -> None:

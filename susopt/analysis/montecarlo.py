@@ -48,7 +48,7 @@ class SampleEvaluator:
         self.sim, self.model, self.band = simulation, simulation.model, band
         self.keys = tuple(keys)
         self.time_keys = [k for k in self.keys if not is_stationary(k)]
-        self.kernel = None
+        self.kernel = self.contexts = None
         if self.time_keys:
             lanes = simd.LANES
             threads = max(1, min(os.cpu_count() or 1, -(-designs // lanes)))
@@ -76,7 +76,9 @@ class SampleEvaluator:
         kernel, model, sim = self.kernel, self.model, self.sim
         streams, cap = kernel.streams, kernel.capacity
         kernel.set_disturbance(sim.disturbance(params), model.initial_state, sim.dt)
-        contexts = Contexts(model, sim.excitation, model.initial_state, cap, params)
+        if self.contexts is None:  # the road input does not move with the parameters: one for every design
+            self.contexts = Contexts(model, sim.excitation, model.initial_state, cap, params)
+        contexts = self.contexts
         out = np.empty((len(P), len(self.time_keys)))
         for start in range(0, len(P), cap):
             part = P[start:start + cap]
