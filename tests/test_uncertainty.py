@@ -251,12 +251,84 @@ def test_an_unmet_chance_constraint_exits_3(tmp_path, capsys):
     assert "chance constraint" in capsys.readouterr().err
 
 
+# -- moments ----------------------------------------------------------------------------------
+MOMENTS = """
+[tune]
+objective = "rms_acceleration"
+robust = "moments"
+k = 2.0
+samples = 12
+starts = 1
+[tune.variables]
+damping = [500.0, 4000.0]
+[tune.uncertainty]
+sprung_mass = { std = "10%" }
+damping = { std = "5%" }
+samples = 4000
+seed = 4
+"""
+
+
+def _rms_plus_k_sigma(sim, params, c, k=2.0):
+    """rms + k sigma of the body acceleration at damping c, sigma to first order with
+    central differences of plain simulations (mass 10 %, damping 5 % of c)."""
+    def rms(p):
+        return float(np.sqrt(np.mean(sim.run({**params, **p}).output("body_acceleration") ** 2)))
+
+    m0, grad = params["sprung_mass"], []
+    for name, x in (("sprung_mass", m0), ("damping", c)):
+        h = 1e-5 * x
+        grad.append((rms({"damping": c, name: x + h}) - rms({"damping": c, name: x - h})) / (2 * h))
+    sd = np.array([0.1 * m0, 0.05 * c])
+    return rms({"damping": c}) + k * math.sqrt(np.sum((np.array(grad) * sd) ** 2))
+
+
+def test_robust_moments_matches_a_brute_force_grid_of_mean_plus_k_sigma(tmp_path):
+    """robust = "moments": the tuned design minimises rms + 2 sigma (sigma to
+    first order; the damping's own 5 % following the design) as a 141-point
+    grid of the same quantity from central differences of plain simulations
+    finds it: the tuned value is at most the grid's best, within one grid step."""
+    config = susopt.load(_write(tmp_path, MOMENTS))
+    result = susopt.tune(config)
+    sim = config.simulation()
+    grid = np.linspace(500.0, 4000.0, 141)
+    values = [_rms_plus_k_sigma(sim, config.params, c) for c in grid]
+    best = int(np.argmin(values))
+    tuned = result.variables["damping"]
+    term = result.uncertainty["moments"]["rms_acceleration@mean+2sigma"]
+    assert term["tuned"] == pytest.approx(_rms_plus_k_sigma(sim, config.params, tuned), rel=1e-6)
+    assert term["tuned"] <= values[best] * (1 + 1e-6)
+    assert abs(tuned - grid[best]) <= grid[1] - grid[0]
+    assert result.solver["formulation"].startswith("single shooting on first-order moments")
+
+
+def test_a_chance_constraint_tuned_on_the_moments_is_met(tmp_path):
+    """A chance constraint P(travel <= L) >= 0.99 tuned on mean + z sigma <= L
+    (z = 2.326): its term sits on the limit, and the Monte-Carlo check of
+    4,000 samples meets the probability."""
+    text = MOMENTS.replace('robust = "moments"\nk = 2.0\n', "").replace(
+        "[tune.uncertainty]", "[tune.constraints]\nmax_suspension_travel = { max = 0.049, probability = 0.99 }\n"
+        "[tune.uncertainty]")
+    result = susopt.tune(_write(tmp_path, text))
+    term = result.uncertainty["moments"]["max_suspension_travel@p=0.99"]
+    assert term["kappa"] == pytest.approx(2.3263478740408408, rel=1e-12)
+    check = result.uncertainty["tuned"]["chance_constraints"]["max_suspension_travel"]
+    assert check["met"] and check["monte_carlo"] >= 0.99 and result.feasible
+    assert result.uncertainty["baseline"]["chance_constraints"]["max_suspension_travel"]["monte_carlo"] < 0.99
+
+
 @pytest.mark.parametrize("text, key", [
     (ROBUST.replace("[tune.uncertainty]", "[tune.nothing]").split("[tune.nothing]")[0], "tune.robust"),
     (ROBUST.replace('damping = { std = "5%" }', "damping = { range = [900.0, 1100.0] }"),
      "tune.uncertainty.damping.range"),
     (ROBUST.replace('robust = "worst"', 'robust = "worst"\nobjective = "settling_time"').replace(
         'objective = "rms_acceleration"\n', ""), "tune.robust"),
+    (ROBUST.replace('robust = "worst"', 'robust = "worst"\nk = 3.0'), "tune.k"),
+    (MOMENTS.replace("k = 2.0", 'k = 2.0\nlevel = 0.9'), "tune.level"),
+    (ROBUST.replace("max_suspension_travel = 0.05", "max_suspension_travel = { max = 0.05, probability = 1.5 }"),
+     "tune.constraints.max_suspension_travel.probability"),
+    (ROBUST.replace("max_suspension_travel = 0.05", "max_suspension_travel = { probability = 0.9 }"),
+     "tune.constraints.max_suspension_travel.max"),
 ])
 def test_bad_robust_tables_are_refused(tmp_path, text, key):
     with pytest.raises(ConfigError) as err:
@@ -341,69 +413,3 @@ def test_first_order_std_matches_the_sample_std_for_a_small_spread(tmp_path):
         s = stats[metric]
         assert s["first_order_std"] == pytest.approx(s["std"], rel=0.04), metric
         assert s["first_order_mean"] == pytest.approx(s["mean"], rel=1e-3), metric
-
-
-# -- moments ----------------------------------------------------------------------------------
-MOMENTS = """
-[tune]
-objective = "rms_acceleration"
-robust = "moments"
-k = 2.0
-samples = 12
-starts = 1
-[tune.variables]
-damping = [500.0, 4000.0]
-[tune.uncertainty]
-sprung_mass = { std = "10%" }
-damping = { std = "5%" }
-samples = 4000
-seed = 4
-"""
-
-
-def _rms_plus_k_sigma(sim, params, c, k=2.0):
-    """rms + k sigma of the body acceleration at damping c, sigma to first order with
-    central differences of plain simulations (mass 10 %, damping 5 % of c)."""
-    def rms(p):
-        return float(np.sqrt(np.mean(sim.run({**params, **p}).output("body_acceleration") ** 2)))
-
-    m0, grad = params["sprung_mass"], []
-    for name, x in (("sprung_mass", m0), ("damping", c)):
-        h = 1e-5 * x
-        grad.append((rms({"damping": c, name: x + h}) - rms({"damping": c, name: x - h})) / (2 * h))
-    sd = np.array([0.1 * m0, 0.05 * c])
-    return rms({"damping": c}) + k * math.sqrt(np.sum((np.array(grad) * sd) ** 2))
-
-
-def test_robust_moments_matches_a_brute_force_grid_of_mean_plus_k_sigma(tmp_path):
-    """robust = "moments": the tuned design minimises rms + 2 sigma (sigma to
-    first order; the damping's own 5 % following the design) as a 141-point
-    grid of the same quantity from central differences of plain simulations
-    finds it: the tuned value is at most the grid's best, within one grid step."""
-    config = susopt.load(_write(tmp_path, MOMENTS))
-    result = susopt.tune(config)
-    sim = config.simulation()
-    grid = np.linspace(500.0, 4000.0, 141)
-    values = [_rms_plus_k_sigma(sim, config.params, c) for c in grid]
-    best = int(np.argmin(values))
-    tuned = result.variables["damping"]
-    term = result.uncertainty["moments"]["rms_acceleration@mean+2sigma"]
-    assert term["tuned"] == pytest.approx(_rms_plus_k_sigma(sim, config.params, tuned), rel=1e-6)
-    assert term["tuned"] <= values[best] * (1 + 1e-6)
-    assert abs(tuned - grid[best]) <= grid[1] - grid[0]
-    assert result.solver["formulation"].startswith("single shooting on first-order moments")
-
-
-def test_a_chance_constraint_tuned_on_the_moments_is_met(tmp_path):
-    """A chance constraint P(travel <= L) >= 0.99 tuned on mean + z sigma <= L
-    (z = 2.326): its term sits on the limit, and the Monte-Carlo check of
-    4,000 samples meets the probability."""
-    text = MOMENTS.replace('robust = "moments"\nk = 2.0\n', "").replace(
-        "[tune.uncertainty]", "[tune.constraints]\nmax_suspension_travel = { max = 0.049, probability = 0.99 }\n"
-        "[tune.uncertainty]")
-    result = susopt.tune(_write(tmp_path, text))
-    term = result.uncertainty["moments"]["max_suspension_travel@p=0.99"]
-    assert term["kappa"] == pytest.approx(2.3263478740408408, rel=1e-12)
-    check = result.uncertainty["tuned"]["chance_constraints"]["max_suspension_travel"]
-    assert check["met"] and check["monte_carlo"] >= 0.99 and result.feasible
-    assert result.uncertainty["baseline"]["chance_constraints"]["max_suspension_travel"]["monte_carlo"] < 0.99
