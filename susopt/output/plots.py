@@ -114,13 +114,15 @@ def damper(traj, title: str = ""):
     return fig
 
 
-def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = None, title: str = ""):
+def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = None, title: str = "",
+               notes: dict | None = None):
     """One panel per metric: the histogram of its samples for each design
     (``columns``: design -> metric -> values; one colour per design, the
     same bins), its upper limit (``limits``: metric -> value) as a red
     dotted line; ``units``: metric -> unit for the axis label; ``titles``:
-    design -> legend text (default the design's name). Non-finite samples
-    are left out (their count is in the legend)."""
+    design -> legend text (default the design's name); ``notes``: metric ->
+    text after its limit in the legend (a chance constraint's probability).
+    Non-finite samples are left out (their count is in the legend)."""
     import matplotlib.pyplot as plt
     import numpy as np
     designs = list(columns)
@@ -140,7 +142,9 @@ def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = N
             label = (titles or {}).get(d, d) + (f" ({lost} not finite)" if lost else "")
             ax.hist(v[np.isfinite(v)], bins=edges, alpha=0.55, color=f"C{i}", label=label)
         if metric in limits:
-            ax.axvline(limits[metric], color="tab:red", ls=":", lw=1.6, label=f"limit {limits[metric]:.4g}")
+            note = (notes or {}).get(metric, "")
+            ax.axvline(limits[metric], color="tab:red", ls=":", lw=1.6,
+                       label=f"limit {limits[metric]:.4g}" + (f" ({note})" if note else ""))
         unit = units.get(metric, "")
         ax.set_xlabel(f"{pretty(metric)}" + (f" [{unit}]" if unit else ""))
         ax.set_ylabel("samples")

@@ -166,5 +166,7 @@ def uncertainty_figure(samples, block: dict):
     columns = {d: {m: samples.column(d, m) for m in samples.metrics} for d in ("baseline", "tuned")}
     robust = block["robust"] or "nominal"
     title = f"Monte-Carlo check: {samples.samples} samples of {', '.join(samples.names)} ({robust} design)"
+    notes = {m: f"P >= {p:g} asked, tuned {block['tuned']['chance_constraints'][m]['monte_carlo']:.4g}"
+             for m, p in samples.chance.items()}
     return plots.histograms(columns, samples.limits, {m: _metrics.unit(m) for m in samples.metrics},
-                            {d: text(d) for d in columns}, title)
+                            {d: text(d) for d in columns}, title, notes)
