@@ -413,3 +413,38 @@ def test_first_order_std_matches_the_sample_std_for_a_small_spread(tmp_path):
         s = stats[metric]
         assert s["first_order_std"] == pytest.approx(s["std"], rel=0.04), metric
         assert s["first_order_mean"] == pytest.approx(s["mean"], rel=1e-3), metric
+
+
+def test_robust_moments_of_a_stationary_metric_match_a_grid(tmp_path):
+    """A stationary metric on the moments: sqrt(var) + 2 sigma with d var/dq by
+    AD of the Lyapunov solution; the tuned design against a 141-point grid of
+    the same quantity from central differences of
+    susopt.analysis.stationary.metrics (the exact stationary RMS)."""
+    from susopt.analysis import stationary
+    road = '[road]\nkind = "iso8608"\nclass = "C"\nspeed = 20.0\n\n[simulation]\nt_end = 2.0\ndt = 0.002\n'
+    text = BASE.split("[road]")[0] + road + MOMENTS.replace('"rms_acceleration"', '"stationary_rms_acceleration"')
+    path = tmp_path / "iso.toml"
+    path.write_text(text.replace("samples = 4000", "samples = 500"))
+    config = susopt.load(path)
+    result = susopt.tune(config)
+    key = "stationary_rms_acceleration"
+
+    def value(c):
+        params = {**config.params, "damping": c}
+
+        def rms(p):
+            return stationary.metrics(config.model, {**params, **p}, config.excitation, [key])[key]
+
+        m0, grad = params["sprung_mass"], []
+        for name, x in (("sprung_mass", m0), ("damping", c)):
+            h = 1e-5 * x
+            grad.append((rms({name: x + h}) - rms({name: x - h})) / (2 * h))
+        return rms({}) + 2 * math.sqrt((grad[0] * 0.1 * m0) ** 2 + (grad[1] * 0.05 * c) ** 2)
+
+    grid = np.linspace(500.0, 4000.0, 141)
+    values = [value(c) for c in grid]
+    best = int(np.argmin(values))
+    term = result.uncertainty["moments"][f"{key}@mean+2sigma"]
+    assert term["tuned"] == pytest.approx(value(result.variables["damping"]), rel=1e-6)
+    assert term["tuned"] <= values[best] * (1 + 1e-6)
+    assert abs(result.variables["damping"] - grid[best]) <= grid[1] - grid[0]

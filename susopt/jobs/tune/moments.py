@@ -20,11 +20,14 @@ percentage spread of a design variable is of its value at the iterate.
   jumps (at a single dominant peak it is the peak's own mean + κ σ; where a
   second local peak is nearly as high but more sensitive, it takes over);
 - RMS: rms + κ σ, d rms/dq = Σ_k y_k dy_k/dq / (M rms) (the Wk-weighted form
-  on the filtered output and its filtered derivatives).
+  on the filtered output and its filtered derivatives);
+- stationary (ISO 8608 road, linear model): max_i sqrt(var_i) + κ σ_i over
+  the role's outputs, d var_i/dq by automatic differentiation of the
+  Lyapunov solution of the plain model (:func:`stationary_moments`).
 
 σ is sqrt(σ² + :data:`FLOOR`²): a sample whose derivatives vanish (at rest
-before the road input) keeps finite derivatives. Stationary metrics and
-settling time are not tuned on moments (refused in the spec).
+before the road input) keeps finite derivatives. Settling time is not tuned
+on moments (refused in the spec).
 """
 
 from __future__ import annotations
@@ -155,16 +158,55 @@ class MomentRmsBlock(_TermBlock, _nlp.RmsBlock):
         return nlp.parameter(f"weight:{self.metric}") * value
 
 
-MOMENT_BLOCKS = {"epigraph": MomentPeakBlock, "smooth": MomentRmsBlock}
-"""The moment block of each form's NLP kind (peak and RMS forms)."""
+def stationary_moments(model, excitation, metric: str, names, p, cov, kappa: float):
+    """sqrt(var_i) + κ σ_i (CasADi column over the role's outputs) of the
+    stationary ``metric`` of the plain ``model`` at the parameter vector
+    ``p`` (symbolic or numeric), σ_i to first order in the parameters
+    ``names`` of covariance ``cov``."""
+    from ...analysis import stationary
+    variance = stationary.variance_function(model, excitation, [metric])
+    P = ca.MX.sym("p", model.p.numel())
+    q = [model.param_names.index(n) for n in names]
+    v = variance(P)
+    moments = ca.Function("stationary_moments", [P], [v, ca.jacobian(v, P)[:, q]])
+    var, jac = moments(p)
+    rms = ca.sqrt(var)
+    grad = jac / ca.repmat(2 * rms, 1, len(q))
+    sigma = ca.sqrt(ca.sum2(ca.mtimes(grad, cov) * grad) + FLOOR ** 2)
+    return rms + kappa * sigma
+
+
+class MomentStationaryBlock(_TermBlock, _nlp.EpigraphBlock):
+    """Epigraph rows (sqrt(var_i) + κ σ_i)/s − γ <= 0, one per output of a stationary metric."""
+
+    def __init__(self, nlp, term, scenario):
+        self._setup(nlp, term, scenario)
+        self.variable = nlp.variables.add(f"gamma:{scenario}:{term.key}", 1)
+
+    def build(self, nlp, case):
+        gamma, p = nlp.sym.ve[self.variable], case.p + ca.mtimes(case.D, nlp.sym.ez)
+        value = stationary_moments(nlp.plain_model, case.sim.excitation, self.term.metric, nlp.population.names,
+                                   p, nlp.covariance(case), self.term.kappa)
+        self.rows = nlp.rows.append(f"moment-stationary:{case.index}:{self.metric}",
+                                    value / nlp.parameter(f"scale:{self.metric}") - gamma)
+        return nlp.parameter(f"weight:{self.metric}") * gamma
+
+    def row_bounds(self, setting):
+        yield self.rows, -np.inf, 0.0
+
+
+MOMENT_BLOCKS = {"epigraph": MomentPeakBlock, "variance": MomentStationaryBlock, "smooth": MomentRmsBlock}
+"""The moment block of each form's NLP kind (peak, stationary and RMS forms)."""
 
 
 class MomentsNLP(_nlp.TuningNLP):
     """The tuner's NLP over the sensitivity model with one block per term
-    (``terms``: key -> :class:`Term`) of the ``population``."""
+    (``terms``: key -> :class:`Term`) of the ``population``; ``plain_model``:
+    the model without sensitivities (the stationary terms' Lyapunov equation)."""
 
-    def __init__(self, simulation, base, names, lower, upper, terms_: dict, population, scales, band, **options):
-        self.terms, self.population = terms_, population
+    def __init__(self, simulation, base, names, lower, upper, terms_: dict, population, plain_model, scales, band,
+                 **options):
+        self.terms, self.population, self.plain_model = terms_, population, plain_model
         super().__init__(simulation, base, names, lower, upper, tuple(terms_), scales, band, **options)
 
     def _lay_out(self):
@@ -184,6 +226,8 @@ class MomentsNLP(_nlp.TuningNLP):
         """Every output of the terms' roles and its sensitivities (Wk-filtered too for the wk forms)."""
         model, per_term = self.model, {}
         for key, t in self.terms.items():
+            if not _metrics.REGISTRY[t.metric].formula.trajectory:
+                continue
             names = model.roles[_metrics.REGISTRY[t.metric].role]
             names = [*names, *(f"{n}{SEPARATOR}{q}" for n in names for q in self.population.names)]
             per_term[key] = [model.output_index(n) for n in names]
@@ -243,6 +287,11 @@ class MomentsProblem(TuningProblem):
         out = {}
         for key, t in self.terms.items():
             metric = _metrics.REGISTRY[t.metric]
+            if metric.formula.nlp == "variance":
+                value = stationary_moments(self.plain.model, self.sim.excitation, t.metric, names,
+                                           self.plain.model.param_vector(params), ca.DM(cov), t.kappa)
+                out[key] = float(np.max(np.array(value)))
+                continue
             per_output = []
             for name in self.model.roles[metric.role]:
                 y = trajectory.output(name)
@@ -284,5 +333,6 @@ class MomentsProblem(TuningProblem):
     def nlp(self):
         if self._nlp is None:
             self._nlp = MomentsNLP(self.sim, self.params, self.names, self.lower, self.upper, self.terms,
-                                   self.population, self.scales, self.band, window=self._window(), fine=self.fine)
+                                   self.population, self.plain.model, self.scales, self.band, window=self._window(),
+                                   fine=self.fine)
         return self._nlp

@@ -135,7 +135,7 @@ def _corners(variables: dict) -> list[dict]:
 def _check_combinations(table: Table, mode, chance, variables) -> None:
     """Refuse what robust tuning does not support: scenarios, a Pareto front,
     controller variables, road variables and settling time in a robust tune
-    or with chance constraints, stationary metrics on moments."""
+    or with chance constraints."""
     terms = {*(table.data.get("constraints") or {})}
     objective = table.data.get("objective")
     terms |= {objective} if isinstance(objective, str) else set(objective or {})
@@ -150,12 +150,6 @@ def _check_combinations(table: Table, mode, chance, variables) -> None:
     if any(k in _nlp.ROAD for k in variables) and (mode or chance):
         raise table.error("robust" if mode else "uncertainty", "a road key as a design variable cannot be tuned "
                           "robustly (the points and moments hold the road fixed)")
-    moments = mode == "moments" or (mode is None and chance)
-    if moments:
-        stationary = [m for m in terms if m in _nlp.STATIONARY]
-        if stationary:
-            raise table.error("robust" if mode else f"constraints.{next(iter(chance))}", f"{stationary[0]} cannot "
-                              "be tuned on first-order moments yet; use robust = \"worst\"")
     if (mode or chance) and _nlp.SETTLING in terms:
         raise table.error("robust" if mode else f"constraints.{next(iter(chance))}", "settling_time cannot be "
                           "tuned robustly (it is not smooth in the parameters: its last band crossing jumps between lobes); use peak, "
