@@ -274,6 +274,8 @@ def _yield_spec(table: Table, config) -> YieldSpec:
     metrics += [m for m in constraints if m not in metrics]
     if any(is_stationary(m) for m in metrics):
         _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
+    if TABLE_EXCESS in available and TABLE_EXCESS not in metrics and not all(map(is_stationary, metrics)):
+        metrics.append(TABLE_EXCESS)  # samples beyond an element table are warned about
     uncertainty = _uncertainty.read(table, config)
     if uncertainty is None:
         raise table.error("uncertainty", f"method = \"{MONTE_CARLO}\" needs [sweep.uncertainty]: the parameter "

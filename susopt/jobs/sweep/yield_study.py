@@ -16,9 +16,10 @@ import time
 from dataclasses import dataclass, field
 
 from ...metrics import registry as _metrics
+from ...models import elements
 from ...output import plots
 from ...output.results import Result
-from .spec import YieldSpec
+from .spec import TABLE_EXCESS, YieldSpec
 
 DESIGN = "design"
 """The one design of a yield study (its name in the Monte-Carlo samples)."""
@@ -100,6 +101,8 @@ def run(config, spec: YieldSpec) -> YieldResult:
     mc = montecarlo.evaluate(config.simulation(compile=False), config.params, {DESIGN: {}}, u.population, u.samples,
                              u.seed, spec.metrics, spec.constraints, {}, config.band)
     elapsed = time.perf_counter() - t0
+    if TABLE_EXCESS in spec.metrics:
+        elements.warn_designs_left(mc.column(DESIGN, TABLE_EXCESS))
     units = {n: config.model.param(n).unit for n in u.names}
     units.update({m: _metrics.unit(m) for m in spec.metrics})
     return YieldResult(config.name, spec, mc.summary(DESIGN), mc, units, elapsed)
