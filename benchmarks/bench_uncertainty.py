@@ -84,7 +84,7 @@ def robust_tune() -> None:
         path = Path("/tmp") / f"bench_uncertainty_{name}.toml"
         path.write_text(base + TUNE.format(robust=robust))
         susopt.tune(path)  # warm-up
-        times[name] = best_of(lambda: susopt.tune(path))
+        times[name] = best_of(lambda path=path: susopt.tune(path))
     for name in ("worst", "moments"):
         print(f"robust tune ({name}, 2 uncertain parameters) {times[name]:.2f} s, nominal {times['nominal']:.2f} s: "
               f"{times[name] / times['nominal']:.2f}x")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from susopt.analysis import montecarlo
 from susopt.analysis.uncertainty import Population, Spread, wilson
 from susopt.errors import ConfigError
 
-BASE = open("configs/quarter_car.toml").read().split("# susopt tune:")[0].replace(
+BASE = Path("configs/quarter_car.toml").read_text().split("# susopt tune:")[0].replace(
     "t_end = 5.0                  # s", "t_end = 2.0").replace("dt = 0.001                   # s", "dt = 0.002")
 METRICS = ("rms_acceleration", "max_suspension_travel", "max_tire_load_ratio")
 
