@@ -117,6 +117,11 @@ def _tune(config, out, args) -> int:
         what = "no start satisfies the constraints" if broken else "the Monte-Carlo check does not meet a chance constraint"
         raise SolverError(f"{what}; best design found: {summary}; violated: " + "; ".join(broken + chance)
                           + f"; written to {out}", "infeasible")
+    if result.uncertainty is not None:
+        base, tuned = result.uncertainty["baseline"], result.uncertainty["tuned"]
+        _err(f"susopt tune: yield (every limit met) over {tuned['samples']} samples: baseline "
+             f"{100 * base['yield']:.2f} %, tuned {100 * tuned['yield']:.2f} % (95 % Wilson interval "
+             f"{100 * tuned['yield_ci95'][0]:.2f} to {100 * tuned['yield_ci95'][1]:.2f} %)")
     _err(f"susopt tune: {result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "
          f"{result.objective['tuned']:.6g}; wrote {out}")
     return 0
