@@ -449,3 +449,14 @@ def test_robust_moments_of_a_stationary_metric_match_a_grid(tmp_path):
     assert term["tuned"] == pytest.approx(value(result.variables["damping"]), rel=1e-6)
     assert term["tuned"] <= values[best] * (1 + 1e-6)
     assert abs(result.variables["damping"] - grid[best]) <= grid[1] - grid[0]
+
+
+def test_too_few_samples_for_a_chance_constraint_are_warned_about(tmp_path):
+    """100 samples expect one failure at probability 0.99: the check cannot tell, and says so."""
+    from susopt.errors import AccuracyWarning
+    from susopt.jobs.tune.spec import section
+    text = MOMENTS.replace("samples = 4000", "samples = 100").replace(
+        "[tune.uncertainty]", "[tune.constraints]\nmax_suspension_travel = { max = 0.05, probability = 0.99 }\n"
+        "[tune.uncertainty]")
+    with pytest.warns(AccuracyWarning, match="expect 1 failures at probability 0.99"):
+        section(susopt.load(_write(tmp_path, text)))
