@@ -244,7 +244,7 @@ VALUE_OR_TABLE = {"str|table": "str", "float|table": "float"}
 TABLE_KINDS = ("table", "array", *VALUE_OR_TABLE)
 """Key kinds that are no single value: a sub-table, an array of tables
 (``[[...]]``), a string or a sub-table (``objective``), a number or a
-sub-table (``motion_ratio``). Their schema is the one at :attr:`Key.schema`
+sub-table (``motion_ratio``, a limit or a chance constraint). Their schema is the one at :attr:`Key.schema`
 (default: the parent's path joined with the key's name)."""
 
 
