@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import hint
 from ..models import REGISTRY, Model, Param, build, elements, suspension
+from ..models.base import GRAVITY, PLAUSIBLE
+from .budget import MAX_TABLE_POINTS
 from .schema import REQUIRED, SCHEMAS, Derived, Key, Table, positive, register
 
 VEHICLES = ("quarter_car", "half_car", "full_car")
@@ -176,10 +179,19 @@ def read(table: Table) -> tuple[Model, dict[str, float]]:
         model = build(kind, **options)
     if kind != "sdof":
         model.initial_state = _vehicle_initial(table.table("initial"), model)
-    values = _params(table.table("params"), model, options.get("axes", ("",)))
+    ptable = table.table("params")
+    values = _params(ptable, model, options.get("axes", ("",)))
     table.finish()
+    full = model.param_dict(values)
+    seat = geometry(full)  # before the static equilibrium, which a seat beside the car would upset
+    if seat is not None:
+        raise ptable.error(next((n for n in seat[0] if n in ptable.data), seat[0][0]), seat[1])
     model.static_report = suspension.check_static(model, values, table) if model.static else None
-    return model, model.param_dict(values)
+    found = plausibility(model, full)
+    if found is not None:
+        where, name, problem = found
+        raise (ptable.error(name, problem) if where == "params" else table.error(f"initial.{name}", problem))
+    return model, full
 
 
 def _sdof_options(table: Table) -> dict:
@@ -213,9 +225,12 @@ def _params(ptable: Table, model: Model, axes: tuple[str, ...]) -> dict[str, flo
     """The given parameter values, checked. With several sdof axes a
     parameter's base name takes one value for every axis or a list."""
     ptable.schema = f"model.params.{model.kind}"
+    ptable.data = flatten(ptable.data)  # damper.rebound_scale = 1.2 arrives as {"damper": {...}}
     values = {}
     bases = {q.name.rsplit("_", 1)[0] for q in model.params} if axes != ("",) else set()
     for key in ptable.data:
+        if key not in model.param_names and key not in bases and (key.startswith(DERIVED) or replaced(model, key)):
+            raise ptable.error(key, unknown_parameter(model, key))
         if key in bases:  # sdof on several axes: one value for all axes, or a list
             value = ptable.get(key, kind="float_or_list")
             value = value if isinstance(value, list) else [value] * len(axes)
@@ -226,7 +241,7 @@ def _params(ptable: Table, model: Model, axes: tuple[str, ...]) -> dict[str, flo
             values[key] = ptable.get(key)
     ptable.finish(list(model.param_names) + sorted(bases))
     for name, value in values.items():
-        problem = model.param(name).check(value)
+        problem = param_problem(model.param(name), value)
         if problem:
             key = name if name in ptable.data else name.rsplit("_", 1)[0]
             raise ptable.error(key, problem)
@@ -272,6 +287,9 @@ def _element(t: Table, role: str, name: str) -> elements.Element:
         raise t.error("force", f"needs one value per {axis} point ({len(x)}), got {len(y)}")
     if len(x) < 2:
         raise t.error(axis, f"needs at least two points, got {len(x)}")
+    if len(x) > MAX_TABLE_POINTS:
+        raise t.error(axis, f"has {len(x):,} points, at most {MAX_TABLE_POINTS:,} are accepted (every point "
+                      "adds to the cost of each step); resample the table")
     x, y = np.array(x), np.array(y)
     steps = np.diff(x)
     if np.any(steps <= 0):
@@ -317,3 +335,170 @@ def _asymmetric(t: Table, name: str) -> tuple[Param, ...]:
     t.finish()
     return tuple(Param(f"{name}.{key}", values[key], unit, desc, "positive" if key == "knee_velocity"
                        else "nonnegative") for key, unit, desc in ASYMMETRIC if key in values)
+
+
+# -- plausibility -----------------------------------------------------------------------------------
+SMALLEST = {"kg": 1e-6, "kg m^2": 1e-9, "m": 1e-3}
+"""Smallest accepted value of a positive parameter of each unit (SI): a
+milligram, 1e-9 kg m², a millimetre of geometry. Far below any vehicle or
+rig; a typo such as 1e-300 is refused instead of a mode at 1e150 Hz."""
+
+STATIC_DEFLECTION = 10.0
+"""Largest static deflection (m) of a linear vehicle model under its own
+weight: a suspension that sinks further is no suspension (a car's: 0.1–0.3 m)."""
+
+INITIAL_SCALE = 10.0
+"""An initial displacement may reach this many times the vehicle's largest
+static deflection (the sdof: ``PLAUSIBLE["m"]``), an initial angle
+:data:`MAX_ANGLE`, an initial velocity (rate) the displacement (angle) limit
+times the angular frequency of the fastest mode."""
+
+MAX_ANGLE = 1.0
+"""Largest initial pitch or roll angle, rad (57°: far beyond the small-angle body models)."""
+
+DERIVED = "static."
+"""Prefix of the values susopt derives from the static equilibrium (never inputs)."""
+
+
+def flatten(data: dict, prefix: str = "") -> dict:
+    """Nested tables as dotted keys: {"damper": {"rebound_scale": 1.2}} -> {"damper.rebound_scale": 1.2}."""
+    out = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        out.update(flatten(value, name + ".") if isinstance(value, dict) else {name: value})
+    return out
+
+
+def param_problem(param: Param, value: float) -> str | None:
+    """What is wrong with ``value`` for ``param`` (its own check, then :data:`SMALLEST`), or None."""
+    problem = param.check(value)
+    smallest = SMALLEST.get(param.unit)
+    if problem is None and param.minimum == "positive" and smallest is not None and value < smallest:
+        problem = f"must be at least {smallest:g} {param.unit} (physically plausible), got {value!r}"
+    return problem
+
+
+def replaced(model: Model, name: str) -> str | None:
+    """The element table name (``damper``, ``front_spring``…) whose non-linear
+    element replaces the linear parameter ``name`` of ``model``, or None."""
+    for group in (getattr(model, "groups", None) or {}).values():
+        for role, element in group.elements.items():
+            linear = elements.LINEAR_KEY.get(role)
+            if linear and element.kind != "linear" and name == (f"{group.prefix}_{linear}" if group.prefix else linear):
+                return group.name(role)
+    return None
+
+
+def unknown_parameter(model: Model, name: str) -> str:
+    """Why ``name`` is no parameter of ``model``, with the suggestion that fits:
+    a value derived from the static equilibrium, a linear parameter replaced
+    by a force-element table, or an unknown name (the nearest one)."""
+    if name.startswith(DERIVED):
+        return ("is derived, not an input: susopt computes the static equilibrium (spring compression, tyre "
+                "loads, static displacements) from the masses, the geometry and the spring")
+    table = replaced(model, name)
+    if table is not None:
+        group = next(g for g in model.groups.values() for r in g.elements if g.name(r) == table)
+        element = next(e for r, e in group.elements.items() if group.name(r) == table)
+        own = ", ".join(q.name for q in element.params)
+        return (f"is replaced by the {element.kind} [model.{table}] (its force law has no {name})"
+                + (f"; its parameters are {own}" if own else "; change the table's points"))
+    return f"unknown {model.kind} parameter{hint(name, model.param_names)}"
+
+
+def _state_unit(state: str) -> str:
+    if "displacement" in state:
+        return "m"
+    if "velocity" in state:
+        return "m/s"
+    return "rad/s" if state.endswith("_rate") else "rad"
+
+
+def static_deflection(model: Model, values) -> np.ndarray | None:
+    """Deflection (m) of every translational state under the model's own
+    weight, from its (linearised) state space: A x = -g on the velocity rows;
+    None when A is singular."""
+    index = {s: i for i, s in enumerate(model.states)}
+    pairs = [(i, index[s.replace("displacement", "velocity")]) for i, s in enumerate(model.states)
+             if "displacement" in s and s.replace("displacement", "velocity") in index]
+    gravity = np.zeros(len(model.states))
+    gravity[[v for _, v in pairs]] = GRAVITY
+    try:
+        with np.errstate(all="ignore"):
+            x = np.linalg.solve(model.state_space(values)["A"], gravity)
+    except np.linalg.LinAlgError:
+        return None
+    return np.abs(x[[d for d, _ in pairs]])
+
+
+def plausibility(model: Model, values) -> tuple[str, str, str] | None:
+    """The first implausible thing of ``model`` at the parameter ``values``
+    (a complete dict) as (``"params"`` or ``"initial"``, the parameter or
+    state name, the problem), or None: the seat outside the body's footprint,
+    a linear vehicle sinking more than :data:`STATIC_DEFLECTION` under its
+    weight, an initial state beyond :data:`INITIAL_SCALE`."""
+    found = geometry(values)
+    if found is not None:
+        return "params", found[0][0], found[1]
+    deflection = static_deflection(model, values) if model.kind in VEHICLES else None
+    if deflection is not None and model.static is None and deflection.max() > STATIC_DEFLECTION:
+        name = softest(model, values)
+        return "params", name, (f"with {name} = {values[name]:g} {model.param(name).unit} the model sinks "
+                                f"{deflection.max():.3g} m under its own weight (static deflection), beyond "
+                                f"{STATIC_DEFLECTION:g} m: no suspension is that soft")
+    return _initial(model, values, deflection)
+
+
+def geometry(values) -> tuple[tuple[str, ...], str] | None:
+    """(names involved, problem) when the full car's seat lies outside the
+    body's footprint: between the axles (-rear_axle_distance <= seat_x <=
+    front_axle_distance) and within half the wider track of the centre line."""
+    if "seat_x" not in values:
+        return None
+    x, y = values["seat_x"], values["seat_y"]
+    a, b = values["front_axle_distance"], values["rear_axle_distance"]
+    half = max(values["front_track"], values["rear_track"]) / 2
+    if not -b <= x <= a:
+        return (("seat_x", "front_axle_distance" if x > a else "rear_axle_distance"),
+                f"the seat at seat_x = {x:g} m lies outside the body's footprint: the wheelbase runs from "
+                f"-{b:g} m (rear axle) to {a:g} m (front axle)")
+    if abs(y) > half:
+        return (("seat_y", "front_track", "rear_track"),
+                f"the seat at seat_y = {y:g} m lies outside the body's footprint: half the wider track is "
+                f"{half:g} m")
+    return None
+
+
+def softest(model: Model, values) -> str:
+    """The mass or stiffness furthest from its default towards a soft suspension
+    (a mass above it, a stiffness below it): what makes the model sink."""
+    ratio = {}
+    for q in model.params:
+        if q.unit == "kg" and q.default > 0:
+            ratio[q.name] = values[q.name] / q.default
+        elif q.unit == "N/m" and q.minimum == "positive" and values[q.name] > 0:
+            ratio[q.name] = q.default / values[q.name]
+    return max(ratio, key=ratio.get)
+
+
+def _initial(model: Model, values, deflection) -> tuple[str, str, str] | None:
+    x0 = model.initial_state
+    if not np.any(x0):
+        return None
+    if model.kind == "sdof" or deflection is None:
+        length, why = PLAUSIBLE["m"], "the largest plausible length"
+    else:
+        length = INITIAL_SCALE * deflection.max()
+        why = f"{INITIAL_SCALE:g} x the largest static deflection, {deflection.max():.3g} m"
+    omega = float(np.abs(model.eigenvalues(values)).max())
+    limits = {"m": (length, why), "rad": (MAX_ANGLE, "the body models are of small angles"),
+              "m/s": (omega * length, f"{why}, times the fastest mode's {omega:.3g} rad/s"),
+              "rad/s": (omega * MAX_ANGLE, f"1 rad times the fastest mode's {omega:.3g} rad/s")}
+    for state, value in zip(model.states, x0):
+        unit = _state_unit(state)
+        limit, reason = limits[unit]
+        if not abs(value) <= limit:
+            name = state.split("_")[0] if model.kind == "sdof" else state
+            return "initial", name, (f"{state} = {value:g} {unit} is beyond the plausible +-{limit:.3g} {unit} "
+                                     f"({reason})")
+    return None

@@ -27,7 +27,8 @@ from ..errors import LinearisationWarning
 GRAVITY = 9.81
 """Gravitational acceleration used for static wheel loads, m/s^2."""
 
-PLAUSIBLE = {"kg": 1e6, "N/m": 1e10, "N s/m": 1e8, "m": 100.0, "kg m^2": 1e7}
+PLAUSIBLE = {"kg": 1e6, "N/m": 1e10, "N s/m": 1e8, "m": 100.0, "kg m^2": 1e7, "N m/rad": 1e9, "m/s": 100.0,
+             "–": 1e3}
 """Largest magnitude accepted for a parameter of each unit (SI): far beyond any
 vehicle, small enough that a typo such as 1e300 is refused before any work."""
 
