@@ -182,10 +182,34 @@ def check(model: Model, road, keys: Sequence[str]) -> tuple[str, ...]:
     return keys
 
 
+TIRE_DAMPED = ("stationary_rms_tire_load_ratio: infinite with tire_damping > 0 (the white road velocity "
+               "reaches the tyre force directly); set it to 0")
+"""Why the stationary tyre-load ratio is refused with tyre damping."""
+
+
 def _refuse_tire_damping(keys, damped):
     if "stationary_rms_tire_load_ratio" in keys and np.any(damped):
-        raise StationaryError("stationary_rms_tire_load_ratio: infinite with tire_damping > 0 (the "
-                              "white road velocity reaches the tyre force directly); set it to 0")
+        raise StationaryError(TIRE_DAMPED)
+
+
+def unavailable(model: Model, road, params: Mapping[str, float] | None, key: str,
+                box: Mapping[str, tuple] | None = None) -> str | None:
+    """Why the stationary metric ``key`` cannot be computed for ``model`` on
+    ``road`` at ``params`` (or anywhere in the design ``box``: parameter ->
+    (lower, upper)), one line, or None when it can (the reason of :func:`check`,
+    or tyre damping for the tyre-load ratio)."""
+    try:
+        check(model, road, [key])
+    except StationaryError as exc:
+        return str(exc)
+    if key != "stationary_rms_tire_load_ratio":
+        return None
+    if params is not None and _tire_damped(model, params):
+        return TIRE_DAMPED
+    damped = [n for n, (_, high) in (box or {}).items() if n.endswith("tire_damping") and high > 0]
+    if damped:
+        return TIRE_DAMPED.replace("; set it to 0", f" at {damped[0]} > 0: keep its bounds at 0")
+    return None
 
 
 # -- the core: covariance of x̃ and the variances of output rows --------------------------------

@@ -18,7 +18,7 @@ rollouts, steps, designs, solver iterations and solves and prices them with
 the per-operation costs of :data:`COSTS`, measured by
 ``benchmarks/bench_budget.py`` on the reference machine (2 cores, x86-64,
 shared). A rollout step costs in proportion to the CasADi instructions of the
-model's integrator step and outputs (:func:`step_ops`), so a large table or a
+model's integrator step and outputs (:func:`model_step`), so a large table or a
 full car costs what it costs. The estimates are upper-side (iteration limits,
 no compile cache) and are meant to tell a 10-second job from a 30-minute one,
 not to predict a wall time to the second; the benchmark prints estimate and
@@ -54,35 +54,57 @@ MAX_FILE_BYTES = 16 * 2**20
 
 @dataclass(frozen=True)
 class Costs:
-    """Per-operation costs, s, measured by ``benchmarks/bench_budget.py``.
+    """Per-operation costs (s, bytes), measured by ``benchmarks/bench_budget.py``.
 
-    ``vm_op`` / ``compiled_op``: one CasADi instruction of a step (integrator
-    and outputs) on CasADi's virtual machine / in compiled C, per step;
-    ``build_op``: building a rollout's expression graph (``mapaccum``), per
-    instruction of the step and per step (it grows with the horizon);
-    ``compile_op``: compiling a Function to C, per instruction (plus
-    ``compile_fixed``); ``road_sample``: one sample of an ISO 8608 road per
-    wheel (deterministic roads: ``signal_sample``); ``csv_value``: one value
-    written to a CSV file; ``kernel_op``: the sweep's vector C kernel, per
-    instruction, design and step on one core; ``rhs_call``: one right-hand-side
-    evaluation of the variable-step reference (Python callback);
-    ``qp_op``: one OSQP iteration per nonzero of the MPC's QP, with
-    ``qp_iterations`` iterations per solve; ``step_overhead``: the fixed cost of a
-    step of a Python loop (a closed-loop controller sample)."""
+    - ``vm_op`` / ``compiled_op``: one CasADi instruction of a step (integrator
+      and outputs) on CasADi's virtual machine / in compiled C, per step;
+    - ``build_input``: building a rollout's expression graph (``mapaccum``), per
+      input row of the step Function and per step: the graph grows with the
+      horizon; its memory: ``graph_input_bytes`` per input row and
+      ``graph_op_bytes`` per instruction, per step;
+    - ``compile_op``: compiling a Function to C, per instruction, plus ``compile_fixed``;
+    - ``road_sample``: one sample of an ISO 8608 road per wheel (the
+      deterministic roads: ``signal_sample``);
+    - ``csv_value``: one value written to a CSV file;
+    - ``kernel_op``: the sweep's vector C kernel, per instruction, design and
+      step, on one core;
+    - ``qp_op``: one OSQP iteration per nonzero of an MPC's QP, with
+      ``qp_iterations`` iterations per solve;
+    - ``step_overhead``: one step of a Python loop (a closed-loop controller sample);
+    - ``dop853_radian``: the variable-step reference of a nonlinear model
+      (SciPy's DOP853 at rtol 1e-12, restarted at every kink), per radian of
+      its fastest mode over the horizon;
+    - ``ipopt_iterations``: IPOPT iterations counted per tuning solve (the
+      configs' mean is about 40; IPOPT stops at 200);
+    - ``lm_iterations``: Levenberg-Marquardt iterations counted per start of
+      ``susopt identify`` (the records converge in 10–20; ``max_iterations``
+      when smaller), ``lm_evaluations`` record simulations per iteration (trial
+      steps included), ``substeps`` RK4 substeps per record sample (adaptive:
+      8 on the MR damper record);
+    - ``lyapunov_op``: a stationary variance (Lyapunov equation) of one
+      design, per cube of its states (the model's and the Wk filter's).
+    """
 
     vm_op: float = 2.0e-8
     compiled_op: float = 3.0e-9
-    build_op: float = 2.0e-7
+    build_input: float = 2.2e-6
+    graph_input_bytes: float = 100.0
+    graph_op_bytes: float = 2.5
     compile_op: float = 4.0e-3
     compile_fixed: float = 2.0
     road_sample: float = 1.0e-6
     signal_sample: float = 1.0e-7
     csv_value: float = 1.0e-6
     kernel_op: float = 1.0e-9
-    rhs_call: float = 5.0e-5
     qp_op: float = 2.0e-8
     qp_iterations: int = 50
     step_overhead: float = 3.0e-5
+    dop853_radian: float = 0.3
+    ipopt_iterations: int = 60
+    lm_iterations: int = 30
+    lm_evaluations: float = 1.5
+    substeps: int = 8
+    lyapunov_op: float = 1.0e-8
 
 
 COSTS = Costs()
@@ -149,14 +171,36 @@ class Work:
         return Work(self.seconds + other.seconds, max(self.nbytes, other.nbytes), what)
 
 
-def step_ops(model, method: str = "rk4") -> tuple[int, int]:
-    """CasADi instructions of one integrator step of ``model`` and of its
-    outputs (counted once per model and method)."""
+@dataclass(frozen=True)
+class Step:
+    """The size of one step Function: its CasADi instructions (``ops``), those
+    of the outputs evaluated beside it (``out_ops``) and the sum of its input
+    sizes (``inputs``: the rows a rollout's graph slices per step)."""
+
+    ops: int
+    out_ops: int
+    inputs: int
+
+    @classmethod
+    def of(cls, step, outputs=None) -> "Step":
+        return cls(step.n_instructions(), outputs.n_instructions() if outputs is not None else 0,
+                   sum(step.numel_in(i) for i in range(step.n_in())))
+
+
+def model_step(model, method: str = "rk4") -> Step:
+    """:class:`Step` of ``model``'s integrator step and outputs (counted once per model and method)."""
     from ..sim.integrate import step_function
-    counted = model.__dict__.setdefault("_step_ops", {})
+    counted = model.__dict__.setdefault("_budget_steps", {})
     if method not in counted:
-        counted[method] = (step_function(model, method).n_instructions(), model.h.n_instructions())
+        counted[method] = Step.of(step_function(model, method), model.h)
     return counted[method]
+
+
+def graph(step: Step, steps: float) -> tuple[float, float]:
+    """(seconds, bytes) of building the expression graph of a rollout of
+    ``steps`` steps of ``step`` (``mapaccum``: it grows with the horizon)."""
+    return (steps * step.inputs * COSTS.build_input,
+            steps * (step.inputs * COSTS.graph_input_bytes + step.ops * COSTS.graph_op_bytes))
 
 
 def road_seconds(model, excitation, steps: float) -> float:
@@ -165,21 +209,126 @@ def road_seconds(model, excitation, steps: float) -> float:
     return 3 * steps * max(1, model.w.numel() // 2) * per
 
 
-def rollout(model, method: str, steps: float, runs: float = 1, compiled: bool = True,
-            build: bool = True, what: str = "") -> Work:
-    """``runs`` rollouts of ``steps`` steps: building the graph (``build``),
-    compiling it (``compiled``), sampling the road and evaluating; the memory
-    of one run's states, outputs and disturbance (three copies: arrays,
-    frame, text)."""
-    ops, out_ops = step_ops(model, method)
-    per_step = (COSTS.compiled_op if compiled else COSTS.vm_op) * (ops + out_ops)
-    seconds = runs * steps * per_step
-    if build:
-        seconds += steps * ops * COSTS.build_op
+def rollout(model, method: str, steps: float, runs: float = 1, compiled: bool = True, builds: float = 1,
+            excitation=None, what: str = "") -> Work:
+    """``runs`` evaluations of a rollout of ``steps`` steps, its graph built
+    ``builds`` times (:func:`graph`), compiled once (``compiled``) and the
+    disturbance of ``excitation`` sampled once. Memory: the graph and one
+    run's states, outputs and disturbance (three copies: arrays, frame, text)."""
+    step = model_step(model, method)
+    seconds = runs * steps * (COSTS.compiled_op if compiled else COSTS.vm_op) * (step.ops + step.out_ops)
+    build_seconds, graph_bytes = graph(step, steps)
+    seconds += builds * build_seconds
     if compiled:
-        seconds += COSTS.compile_fixed + COSTS.compile_op * (ops + out_ops)
+        seconds += COSTS.compile_fixed + COSTS.compile_op * (step.ops + step.out_ops)
+    if excitation is not None:
+        seconds += road_seconds(model, excitation, steps)
     rows = model.x.numel() + len(model.output_names) + 3 * model.w.numel() + model.u.numel()
-    return Work(seconds, 3 * 8.0 * rows * (steps + 1), what)
+    return Work(seconds, (graph_bytes if builds else 0.0) + 3 * 8.0 * rows * (steps + 1), what)
+
+
+def n_steps(t_end: float, dt: float) -> int:
+    """Steps of the grid 0 .. t_end in steps dt (as :class:`susopt.sim.simulation.Simulation`)."""
+    return int(-(-t_end // dt)) if t_end / dt > 1e-9 else 1
+
+
+def simulate(config) -> Work:
+    """``susopt simulate``: one compiled rollout and its trajectory.csv."""
+    model, steps = config.model, n_steps(config.t_end, config.dt)
+    work = rollout(model, config.method, steps, excitation=config.excitation,
+                   what=f"one rollout of {steps:,} steps")
+    values = (steps + 1) * (model.x.numel() + len(model.output_names) + model.w.numel())
+    return Work(work.seconds + values * COSTS.csv_value, work.nbytes, work.what + " and its trajectory")
+
+
+def validate(config, dts, exact: bool) -> Work:
+    """``susopt validate`` on the ladder ``dts``: RK4 and Euler at every step
+    (compiled rollouts of the finest step's length for models of more than four
+    states, else on the VM over t_end), and the reference on the finest grid:
+    the exact exponential (``exact``: a linear model, breakpoints on the grid)
+    or DOP853 (priced per radian of the fastest mode: :data:`COSTS` ``dop853_radian``)."""
+    import numpy as np
+    model, fine = config.model, n_steps(config.t_end, dts[-1])
+    compiled = model.x.numel() > 4
+    work = Work(0.0)
+    for dt in dts:
+        steps = fine if compiled else n_steps(config.t_end, dt)
+        work = work + rollout(model, "rk4", steps, compiled=compiled, excitation=config.excitation)
+        work = work + rollout(model, "euler", steps, compiled=compiled, excitation=config.excitation)
+    nx = model.x.numel()
+    if exact:
+        reference = 4 * road_seconds(model, config.excitation, fine) + fine * nx * nx * 1e-8
+    else:
+        omega = float(np.abs(model.eigenvalues(config.params)).max())
+        reference = config.t_end * omega * COSTS.dop853_radian
+    nbytes = work.nbytes + 8.0 * fine * (6 * nx + len(model.roles["displacement"]))
+    return Work(work.seconds + reference, nbytes,
+                f"{2 * len(dts)} rollouts of up to {fine:,} steps and the {'exact' if exact else 'DOP853'} "
+                f"reference on {fine:,} steps")
+
+
+def closed_loops(config, controllers) -> Work:
+    """``susopt control``: every controller in closed loop on the config's grid,
+    one Python step per controller sample; an MPC solves one QP per sample
+    (:data:`COSTS` ``qp_op`` per nonzero and iteration)."""
+    model, steps = config.model, n_steps(config.t_end, config.dt)
+    step = model_step(model, config.method)
+    nx, nu = model.x.numel(), max(1, model.u.numel())
+    seconds, nbytes, solves = 0.0, 0.0, 0
+    for controller in controllers:
+        samples = steps / max(1, round(controller.dt / config.dt))
+        horizon = getattr(controller, "N", 0)
+        qp = horizon * nx * (nx + nu) * COSTS.qp_op * COSTS.qp_iterations
+        solves += samples if horizon else 0
+        seconds += samples * (COSTS.step_overhead + qp) + steps * COSTS.vm_op * (step.ops + step.out_ops)
+        seconds += road_seconds(model, config.excitation, steps)
+        nbytes += 3 * 8.0 * (steps + 1) * (nx + len(model.output_names) + 2 * nu)
+    return Work(seconds, nbytes, f"{len(controllers)} closed loop(s) of {steps:,} steps"
+                + (f", {solves:,.0f} QP solves" if solves else ""))
+
+
+def tune(config, cases: int, variables: int, samples: int, solves: int) -> Work:
+    """``susopt tune`` of ``variables`` model parameters over ``cases``
+    scenarios: the coarse search (``samples`` compiled rollouts per case), then
+    ``solves`` IPOPT runs (starts and Pareto points) of
+    :data:`COSTS` ``ipopt_iterations`` iterations, each a second-order
+    sensitivity rollout per case."""
+    from ..sim.sensitivity import sensitivity_step
+    model, steps = config.model, n_steps(config.t_end, config.dt)
+    search = rollout(model, config.method, steps, runs=samples * cases, excitation=config.excitation)
+    outputs = list(range(min(4, len(model.output_names))))
+    fstep, fout = sensitivity_step(model, variables, outputs, config.method)
+    step = Step.of(fstep, fout)
+    iterations = solves * COSTS.ipopt_iterations * cases
+    build_seconds, graph_bytes = graph(step, steps)
+    seconds = (iterations * steps * (step.ops + step.out_ops) * COSTS.compiled_op + cases * build_seconds
+               + COSTS.compile_fixed + COSTS.compile_op * (step.ops + step.out_ops))
+    rows = fstep.numel_out(0) + fout.numel_out(0)
+    nbytes = graph_bytes + 3 * 8.0 * rows * (steps + 1)
+    return search + Work(seconds, nbytes, f"{samples * cases:,} candidate rollouts and {iterations:,} IPOPT "
+                         f"iterations (at {COSTS.ipopt_iterations} per solve) of {steps:,} steps")
+
+
+def closed_loop_tune(config, controller, runs: int) -> Work:
+    """Tuning a controller's parameters: ``runs`` closed loops (starts × evaluations)."""
+    one = closed_loops(config, [controller])
+    return Work(one.seconds * runs, one.nbytes, f"{runs:,} closed loops of {n_steps(config.t_end, config.dt):,} steps")
+
+
+def identify(rhs_ops: int, states: int, samples: int, variables: int, starts: int, iterations: int) -> Work:
+    """``susopt identify``: ``starts`` Levenberg-Marquardt runs of ``iterations``
+    iterations (at most :data:`COSTS` ``lm_iterations`` are counted: the
+    estimator stops at convergence), each ``lm_evaluations`` compiled
+    simulations of the record (``samples`` samples, ``substeps`` RK4 substeps
+    each) with the forward sensitivities of ``variables`` parameters (a
+    right-hand side of ``rhs_ops`` instructions per stage and sensitivity)."""
+    evaluations = starts * min(iterations, COSTS.lm_iterations) * COSTS.lm_evaluations
+    per_sample = COSTS.substeps * 4 * rhs_ops * (1 + variables + states)
+    seconds = evaluations * samples * per_sample * COSTS.compiled_op + COSTS.compile_fixed + \
+        COSTS.compile_op * 4 * rhs_ops * (1 + variables + states)
+    nbytes = 3 * 8.0 * samples * states * (1 + variables + states)
+    return Work(seconds, nbytes, f"{evaluations:,.0f} simulations of {samples:,} samples with "
+                f"{variables} sensitivities (at {COSTS.substeps} substeps per sample)")
 
 
 def check(work: Work, file, key: str, advice: str) -> None:

@@ -108,9 +108,10 @@ def load(source) -> Config:
         return source
     if isinstance(source, dict):
         path, data = Path("<dict>"), source
+        check_depth(data, path)
     else:
         path = Path(source)
-        data = _read(path)
+        data = read_toml(path)
     top = Table(data, path)
     name = TOP.key("name").read(top, default=path.stem) or path.stem  # an empty name too
     model, params = model_table.read(TOP.key("model").read(top))
@@ -131,10 +132,7 @@ def load(source) -> Config:
         if "forcing" in data:
             raise top.error("forcing", f"the {model.kind} model takes [road], not [forcing]")
         excitation = read_excitation(TOP.key("road").read(top), ROAD_SCHEMAS)
-    if excitation.kind != "none" and excitation.onset >= t_end:  # never seen: a silent zero response
-        table = "forcing" if model.kind == "sdof" else "road"
-        raise ConfigError(path, f"{table}.start", f"the excitation starts at {excitation.onset:g} s, "
-                          f"not before the end of the simulation (t_end = {t_end:g} s)")
+    check_horizon(path, excitation, t_end, f"{'forcing' if model.kind == 'sdof' else 'road'}.start")
 
     check_step(path, model, params, excitation, dt, method)
     top.finish(JOB_SECTIONS)  # job tables absent from this file are still valid names
@@ -145,16 +143,50 @@ def load(source) -> Config:
     return Config(path, name, model, params, excitation, t_end, dt, method, band, tables=tables)
 
 
-def _read(path: Path) -> dict:
+def read_toml(path: Path) -> dict:
+    """The tables of the TOML file ``path``: at most ``budget.MAX_FILE_BYTES``
+    bytes and ``budget.MAX_DEPTH`` levels of nesting (one-line errors)."""
     if not path.is_file():
         raise ConfigError(path, "", "no such file" if not path.exists() else "not a file")
     try:
+        size = path.stat().st_size
+        if size > budget.MAX_FILE_BYTES:
+            raise ConfigError(path, "", f"is {size:,} bytes; a config file of at most "
+                              f"{budget.MAX_FILE_BYTES:,} bytes is read")
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, "", f"TOML syntax error: {exc}") from None
+    except RecursionError:
+        raise ConfigError(path, "", _too_deep()) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(path, "", f"cannot read: {exc}") from None
+    check_depth(data, path)
+    return data
+
+
+def _too_deep() -> str:
+    return f"tables or arrays nested more than {budget.MAX_DEPTH} levels deep"
+
+
+def check_depth(data, path) -> None:
+    """Refuse ``data`` nested more than ``budget.MAX_DEPTH`` levels (counted
+    without recursion, so any depth is refused in one line)."""
+    stack = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > budget.MAX_DEPTH:
+            raise ConfigError(path, "", _too_deep())
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
+
+
+def check_horizon(path, excitation, t_end: float, key: str) -> None:
+    """Refuse an excitation that begins at or after ``t_end``: it would never be
+    seen (an all-zero response reported as a result)."""
+    if excitation.kind != "none" and excitation.onset >= t_end:
+        raise ConfigError(path, key, f"the excitation starts at {excitation.onset:g} s, "
+                          f"not before the end of the simulation (t_end = {t_end:g} s)")
 
 
 def check_step(path, model: Model, params, excitation, dt: float, method: str, key: str = "simulation.dt"):

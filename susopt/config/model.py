@@ -472,13 +472,8 @@ def geometry(values) -> tuple[tuple[str, ...], str] | None:
 def softest(model: Model, values) -> str:
     """The mass or stiffness furthest from its default towards a soft suspension
     (a mass above it, a stiffness below it): what makes the model sink."""
-    ratio = {}
-    for q in model.params:
-        if q.unit == "kg" and q.default > 0:
-            ratio[q.name] = values[q.name] / q.default
-        elif q.unit == "N/m" and q.minimum == "positive" and values[q.name] > 0:
-            ratio[q.name] = q.default / values[q.name]
-    return max(ratio, key=ratio.get)
+    return softest_of(model, values, [q.name for q in model.params if q.unit == "kg" or
+                                      (q.unit == "N/m" and q.minimum == "positive")])
 
 
 def _initial(model: Model, values, deflection) -> tuple[str, str, str] | None:
@@ -502,3 +497,42 @@ def _initial(model: Model, values, deflection) -> tuple[str, str, str] | None:
             return "initial", name, (f"{state} = {value:g} {unit} is beyond the plausible +-{limit:.3g} {unit} "
                                      f"({reason})")
     return None
+
+
+GEOMETRY = ("seat_x", "seat_y", "front_track", "rear_track", "front_axle_distance", "rear_axle_distance")
+"""Parameters of the seat's footprint check (:func:`geometry`)."""
+
+
+def box_problem(model: Model, values, box: dict) -> tuple[str, str] | None:
+    """(variable, problem) of the first implausible corner of a design box
+    (``box``: parameter -> (lower, upper); ``values``: the complete parameter
+    values of the other parameters), or None. The seat's footprint is checked
+    at every corner of the geometric variables (each bound of the check is a
+    sum of terms monotone or convex in one variable: its worst case is a
+    corner); the static deflection at the softest corner (masses at their
+    upper, stiffnesses at their lower bound)."""
+    import itertools
+    names = [n for n in box if n in GEOMETRY]
+    for corner in itertools.product(*(box[n] for n in names)):
+        found = geometry({**values, **dict(zip(names, corner))})
+        if found is not None:
+            at = ", ".join(f"{n} = {v:g} m" for n, v in zip(names, corner))
+            return next((n for n in found[0] if n in box), names[0]), f"at {at}: {found[1]}"
+    soft = {n: (hi if model.param(n).unit == "kg" else lo) for n, (lo, hi) in box.items()
+            if n in model.param_names and model.param(n).unit in ("kg", "N/m")}
+    if soft and model.kind in VEHICLES and model.static is None:
+        full = model.param_dict({**values, **soft})
+        deflection = static_deflection(model, full)
+        if deflection is not None and deflection.max() > STATIC_DEFLECTION:
+            at = ", ".join(f"{n} = {v:g} {model.param(n).unit}" for n, v in soft.items())
+            return softest_of(model, full, soft), (f"at {at} the model sinks {deflection.max():.3g} m under its "
+                                                   f"own weight (static deflection), beyond {STATIC_DEFLECTION:g} m: "
+                                                   "no suspension is that soft; narrow the bounds")
+    return None
+
+
+def softest_of(model: Model, values, names) -> str:
+    """:func:`softest` among ``names``."""
+    ratio = {n: values[n] / model.param(n).default if model.param(n).unit == "kg" else
+             model.param(n).default / values[n] for n in names if values[n] > 0 and model.param(n).default > 0}
+    return max(ratio, key=ratio.get) if ratio else next(iter(names))

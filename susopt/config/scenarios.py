@@ -14,9 +14,9 @@ import dataclasses
 import re
 from dataclasses import dataclass, field
 
-from ..errors import hint
 from .excitation import FORCING_SCHEMAS, ROAD_SCHEMAS, keys_of, read as read_excitation
-from .load import check_resolution, check_stability
+from .load import check_horizon, check_resolution, check_stability
+from .model import flatten, param_problem, plausibility, unknown_parameter
 from .schema import SCHEMAS, Key, Schema, Table, nonnegative, register
 
 
@@ -106,8 +106,14 @@ def _scenario(sub: Table, config, fixed, limit, taken) -> Scenario:
         ctab.finish()
     sub.finish()
     full = model.param_dict({**config.params, **params})
+    found = plausibility(model, full)
+    if found is not None:
+        where, what, problem = found
+        key = f"params.{what}" if what in params else ("params" if where == "params" else "")
+        raise sub.error(key, problem if what in params else f"{problem} (in this scenario)")
     check_stability(sub.file, model, full, config.dt, config.method, sub.key("params"))
     check_resolution(sub.file, excitation, config.dt, sub.key(road_key))
+    check_horizon(sub.file, excitation, config.t_end, sub.key(f"{road_key}.start"))
     case = dataclasses.replace(config, name=f"{config.name} [{name}]", params=full, excitation=excitation,
                                sections={})
     return Scenario(name, weight, params, dict(overrides.data), excitation, limits, case, sub.path)
@@ -116,14 +122,15 @@ def _scenario(sub: Table, config, fixed, limit, taken) -> Scenario:
 def _params(ptab: Table, model, fixed) -> dict[str, float]:
     """The parameter overrides, each a parameter of the model (checked) and not a design variable."""
     entry = SCHEMAS[ptab.schema].entries
+    ptab.data = flatten(ptab.data)  # damper.rebound_scale = 1.2 arrives as {"damper": {...}}
     params = {}
     for key in ptab.data:
         if key not in model.param_names:
-            raise ptab.error(key, f"unknown {model.kind} parameter{hint(key, model.param_names)}")
+            raise ptab.error(key, unknown_parameter(model, key))
         if key in fixed:
             raise ptab.error(key, "is a design variable; a scenario cannot fix it")
         params[key] = entry.read(ptab, name=key)
-        problem = model.param(key).check(params[key])
+        problem = param_problem(model.param(key), params[key])
         if problem:
             raise ptab.error(key, problem)
     ptab.finish()

@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from ...config import load
+from ...config import budget, load
 from ...controllers import ClosedLoop, ClosedLoopRun, section
 from .result import ControlResult
 
@@ -17,6 +17,8 @@ def closed_loops(config, controllers=None) -> list[ClosedLoopRun]:
     """Run every controller (default: the config's) on the config's road."""
     config = load(config)
     controllers = controllers if controllers is not None else section(config)
+    budget.check(budget.closed_loops(config, controllers), config.path, "simulation.t_end",
+                 "use a shorter t_end, fewer controllers or a shorter MPC horizon")
     sim = config.simulation(compile=False)
     return [ClosedLoop(c, sim, config.params).run() for c in controllers]
 

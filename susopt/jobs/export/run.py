@@ -23,7 +23,7 @@ Only :class:`susopt.controllers.MPC` has a C form.
 
 from __future__ import annotations
 
-from ...config import load
+from ...config import budget, load
 from ...controllers import MPC, ClosedLoop, section
 from ...errors import ConfigError, hint
 from .fmu import export_fmu
@@ -51,5 +51,7 @@ def export(config, controller: str | None = None, *, fmu: bool = False):
     if not isinstance(ctrl, MPC):
         raise ConfigError(config.path, f"controllers.{controller}", f"a {ctrl.kind} controller has no C form; "
                           "only mpc controllers export")
+    budget.check(budget.closed_loops(config, [ctrl]), config.path, "simulation.t_end",
+                 "use a shorter t_end (the test vectors need no long run) or a shorter horizon")
     run = ClosedLoop(ctrl, config.simulation(compile=False), config.params).run()
     return Export(ctrl, controller, test_vectors(ctrl, run), run)

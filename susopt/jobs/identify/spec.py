@@ -8,13 +8,14 @@ errors, and the records are read (and checked) when the config is loaded.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ...config import budget
+from ...config.load import check_depth, read_toml
 from ...config.model import param_key
 from ...config.schema import SCHEMAS, Derived, Key, Table, nonnegative, positive, register
-from ...errors import ConfigError, hint
+from ...errors import hint
 from .data import Channel, Record, read_record
 from .lsq import EstimatedParameter
 from .systems import KINDS, System, build
@@ -112,18 +113,10 @@ def load(source) -> IdentifyConfig:
     """Read ``source`` (a TOML path, or a dict of tables read relative to the
     working directory); raise :class:`ConfigError` naming file and key."""
     if isinstance(source, dict):
+        check_depth(source, Path("<config>"))
         return parse(source, Path("<config>"), Path.cwd())
     path = Path(source)
-    if not path.is_file():
-        raise ConfigError(path, "", "no such file" if not path.exists() else "not a file")
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, "", f"TOML syntax error: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(path, "", f"cannot read: {exc}") from None
-    return parse(data, path, path.parent)
+    return parse(read_toml(path), path, path.parent)
 
 
 def _channels(table: Table, allowed, required, role: str, weights: bool) -> list[Channel]:
@@ -181,8 +174,20 @@ def parse(data: dict, path: Path, base: Path) -> IdentifyConfig:
         vt.finish()
     ident.finish()
     top.finish()
+    _check_time(ident, system, record, validation, variables, options)
     return IdentifyConfig(path, name, system, params, inputs, outputs, variables, record, validation,
                           options, covariance)
+
+
+def _check_time(ident: Table, system: System, record: Record, validation, variables, options) -> None:
+    """Refuse an identification estimated beyond the time or memory budget
+    (:func:`susopt.config.budget.identify`), naming ``max_iterations``."""
+    import casadi as ca
+    ops = ca.Function("rhs", [system.x, system.d, system.r, system.p], [system.rhs]).n_instructions()
+    samples = len(record.t) + (len(validation.t) if validation is not None else 0)
+    work = budget.identify(ops, system.x.numel(), samples, len(variables), options["starts"], options["max_iterations"])
+    budget.check(work, ident.file, ident.key("max_iterations"),
+                 "use fewer starts or iterations, or a shorter window of the record")
 
 
 def _model(model: Table) -> tuple[str, System, dict[str, float]]:

@@ -6,7 +6,7 @@ import warnings
 
 from ... import metrics
 from ...analysis import stationary
-from ...config import load
+from ...config import budget, load
 from ...errors import PhysicsWarning
 from ...excitation import comfort
 from .result import SimulateResult
@@ -15,6 +15,7 @@ from .result import SimulateResult
 def simulate(config) -> SimulateResult:
     """Run ``config`` (a TOML path, a dict of tables or a :class:`~susopt.config.Config`)."""
     config = load(config)
+    budget.check(budget.simulate(config), config.path, "simulation.t_end", "use a shorter t_end or a larger dt")
     sim = config.simulation()
     traj = sim.run(config.params)
     values = traj.metrics(config.band)

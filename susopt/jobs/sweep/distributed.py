@@ -63,6 +63,40 @@ def run_dask(config, scheduler, digest, case, todo, bounds, write):
                 submit(queue.pop(0))
 
 
+CONNECT_TIMEOUT = 2.0
+"""Seconds a scheduler address is given to accept a TCP connection before any work."""
+
+
+def check_reachable(address: str) -> None:
+    """Refuse, in one line (exit 2), a ``tcp://`` (or bare ``HOST:PORT``)
+    scheduler address that accepts no connection within :data:`CONNECT_TIMEOUT`
+    s, or whose peer sends no Dask handshake (a scheduler sends one at once: a
+    frame length of 8 bytes, little endian, then the frames) in that time;
+    ``tls://`` is checked for the connection only, other schemes are left to dask."""
+    import socket
+    from urllib.parse import urlsplit
+    from ...errors import ConfigError
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls"):
+        return
+    try:
+        host, port = parts.hostname, parts.port or 8786
+    except ValueError:
+        host = port = None
+    if not host:
+        raise ConfigError("--scheduler", "", f"{address!r} is not a scheduler address: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT) as sock:
+            head = sock.recv(8) if parts.scheme == "tcp" else None
+    except OSError as exc:
+        raise ConfigError("--scheduler", "", f"no Dask scheduler answers at {host}:{port} within "
+                          f"{CONNECT_TIMEOUT:g} s ({exc.strerror or type(exc).__name__}); start one "
+                          "(`dask scheduler`) or leave --scheduler out") from None
+    if head is not None and not (len(head) == 8 and 0 < int.from_bytes(head, "little") < 2**20):
+        raise ConfigError("--scheduler", "", f"{host}:{port} accepts connections but sends no Dask handshake; "
+                          "is it a Dask scheduler's address (default port 8786)?")
+
+
 def dask_available() -> bool:
     """Whether the optional dependency dask.distributed is installed."""
     import importlib.util

@@ -35,11 +35,11 @@ import time
 import numpy as np
 
 from ...analysis.sampling import sobol_indices
-from ...config import load
+from ...config import budget, load
 from ...errors import ConfigError
 from ...metrics import registry as _metrics
 from .checkpoint import Checkpoint, config_hash
-from .distributed import dask_available, run_dask
+from .distributed import check_reachable, dask_available, run_dask
 from .evaluate import Sweep
 from .result import SweepResult
 from .spec import LIFT_OFF, ROAD, SweepSpec, is_stationary, road_unit, section
@@ -138,6 +138,9 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
     spec = section(config)
     if scheduler and not dask_available():
         raise ModuleNotFoundError("--scheduler needs dask.distributed", name="distributed")
+    if scheduler:
+        check_reachable(scheduler)
+    workers = budget.workers(workers)
     if scheduler and not config.path.is_file():
         raise ConfigError(config.path, "", "a Dask scheduler needs the config as a TOML file (the workers load its text)")
     plan, digest, cases = spec.plan, config_hash(config, spec), spec.cases(config)

@@ -20,12 +20,14 @@ import numpy as np
 from ...analysis.sampling import METHODS, Grid, LatinHypercube, OneAtATime, Plan, SampledVariable, SobolPlan
 from ...config import budget
 from ...config.excitation import FIELDS, ROAD_SCHEMAS
+from ...config.model import DERIVED, box_problem, param_problem, replaced, unknown_parameter
 from ...config.scenarios import Scenario, declare as declare_scenarios, parse as parse_scenarios
 from ...config.schema import SCHEMAS, Derived, Key, Table, interval, join_dotted, positive, register
 from ...errors import ConfigError, hint
 from ...kernels.batch import unstable_designs
 from ...kernels.streaming import recorded_outputs
 from ...metrics import registry as _metrics
+from ...models.base import Param
 from ...sim.integrate import LABELS
 
 WORK_BUDGET = 2e12
@@ -45,6 +47,9 @@ SAMPLES = {"lhs": 1000, "sobol": 1024}
 
 MAX_AXIS = 10 ** 7
 """Most values of one grid axis (the plan's memory and work budgets apply too)."""
+
+MAX_SCENARIOS = 64
+"""Most scenarios of one sweep (every design is evaluated in each)."""
 
 SWEEP = register(
     "sweep", "`susopt sweep`: a plan of designs of the config, evaluated at once ([Sweeps](sweep.md)).",
@@ -192,11 +197,12 @@ def parse(table: Table, config) -> SweepSpec:
     constraints = {}
     for name in list(ctable.data):
         if name not in available:
-            raise ctable.error(name, f"not a metric of this sweep{hint(name, available, 'available')}")
+            reason = (_stationary_reason(config, name) or "").removeprefix(f"{name}: ")
+            raise ctable.error(name, reason or f"not a metric of this sweep{hint(name, available, 'available')}")
         constraints[name] = SCHEMAS[ctable.schema].entries.read(ctable, name=name)
     metrics += [m for m in constraints if m not in metrics]
     if any(is_stationary(m) for m in metrics):
-        _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
+        _check_stationary(table, config, [m for m in metrics if is_stationary(m)], variables, vtable)
     if LIFT_OFF in available and LIFT_OFF not in metrics and not all(map(is_stationary, metrics)):
         metrics.append(LIFT_OFF)
     chunk = SWEEP.key("chunk").read(table)
@@ -215,6 +221,7 @@ def parse(table: Table, config) -> SweepSpec:
                      chunk, samples, seed, best, step, constraints, scenarios, aggregate)
     _check_budget(config, spec, table)
     for _, case in spec.cases(config):
+        _check_plausible(case, variables, vtable)
         _check_disturbance(case, [v for v in variables if not v.name.startswith(ROAD)], vtable)
         _check_stability(case, spec, vtable)
         _check_roads(case, spec, vtable)
@@ -228,10 +235,21 @@ def _metric_list(table: Table, config, available) -> list[str]:
         raise table.error("metrics", "must list at least one metric")
     for name in metrics:
         if name not in available:
+            reason = _stationary_reason(config, name)
+            if reason:
+                raise table.error("metrics", reason)
             why = (f"not available for the {config.model.kind} model with a {config.excitation.kind} excitation"
                    if name in _metrics.REGISTRY else "unknown metric")
             raise table.error("metrics", f"{why}: {name!r}{hint(name, available, 'available')}")
     return list(dict.fromkeys(metrics))
+
+
+def _stationary_reason(config, name: str) -> str | None:
+    """Why the stationary metric ``name`` is unavailable on ``config`` (None for other names)."""
+    if not is_stationary(name) or name not in _metrics.REGISTRY:
+        return None
+    from ...analysis import stationary
+    return stationary.unavailable(config.model, config.excitation, config.params, name)
 
 
 def _variables_table(table: Table, config) -> Table:
@@ -241,10 +259,16 @@ def _variables_table(table: Table, config) -> Table:
     vtable.data = join_dotted(vtable.data, model.param_names)  # damper.rebound_scale = [..]
     if not vtable.data:
         raise vtable.error("", "needs at least one variable (a model parameter)")
-    if isinstance(vtable.data.get("road"), dict) and model.kind != "sdof":  # road.speed = {...}: a dotted key
+    keys = set(SCHEMAS["sweep.variables.<variable>"].names)
+
+    def dotted(value):  # road.speed = {...}, static.x = {...}: a table of variable tables
+        return isinstance(value, dict) and value and all(isinstance(w, dict) for w in value.values()) \
+            and not keys & set(value)
+
+    if any(map(dotted, vtable.data.values())):
         flat = {}
         for k, v in vtable.data.items():
-            flat.update({ROAD + r: w for r, w in v.items()} if k == "road" else {k: v})
+            flat.update({f"{k}.{r}": w for r, w in v.items()} if dotted(v) else {k: v})
         vtable = Table(flat, vtable.file, vtable.path)
     return vtable
 
@@ -255,6 +279,8 @@ def _key(vtable: Table, name: str, config):
     if name.startswith(ROAD):
         return _road_key(vtable, name, config)
     if name not in model.param_names:
+        if name.startswith(DERIVED) or replaced(model, name):
+            raise vtable.error(name, unknown_parameter(model, name))
         raise vtable.error(name, f"unknown parameter{hint(name, model.param_names, f'{model.kind} parameters')}"
                            + (f" (road keys are `{ROAD}speed`, ...)" if "." not in name and model.kind != "sdof"
                               else ""))
@@ -273,7 +299,7 @@ def _samples(table: Table, method: str) -> int:
 def _sweep_scenarios(table: Table, config, metrics, variables) -> list[Scenario]:
     """The [[sweep.scenarios]] (:func:`susopt.config.scenarios.parse`), each
     road able to give every metric of the sweep."""
-    scenarios = list(parse_scenarios(table, config, fixed=variables))
+    scenarios = list(parse_scenarios(table, config, fixed=variables, most=MAX_SCENARIOS))
     road_key = "forcing" if config.model.kind == "sdof" else "road"
     for case in scenarios:
         missing = [m for m in metrics if m not in available_metrics(config.model, case.excitation)]
@@ -323,11 +349,12 @@ def with_road(config, names, values):
 
 def _check_roads(config, spec: SweepSpec, vtable: Table):
     """The road-resolution check of ``susopt.config.load.check_step`` (samples per
-    bump or sine period) at the corners of the road variables' box: the
-    feature time (length / speed, 1 / frequency) is monotonic in each key, so
-    its shortest value is at a corner. The integrator's stability does not
-    depend on the road (checked per design by :func:`_check_stability`)."""
-    from ...config.load import check_step
+    bump or sine period) and the horizon check of ``check_horizon`` (the road
+    starts before t_end) at the corners of the road variables' box: the
+    feature time (length / speed, 1 / frequency) and the onset (``start``) are
+    monotonic in each key, so their extremes are at corners. The integrator's
+    stability does not depend on the road (checked per design by :func:`_check_stability`)."""
+    from ...config.load import check_horizon, check_step
     cols = [i for i, v in enumerate(spec.variables) if v.name.startswith(ROAD)]
     if not cols:
         return
@@ -338,6 +365,7 @@ def _check_roads(config, spec: SweepSpec, vtable: Table):
         case = with_road(config, names, values)
         try:
             check_step(config.path, config.model, config.params, case.excitation, config.dt, config.method)
+            check_horizon(config.path, case.excitation, config.t_end, "road.start")
         except ConfigError as exc:
             at = ", ".join(f"{n} = {x:.6g}" for n, x in zip(names, values))
             raise vtable.error(names[0] if len(names) == 1 else names[-1], f"at {at}: {exc.problem}") from None
@@ -363,11 +391,21 @@ def _variable(t: Table, name: str, param, ranged: bool) -> SampledVariable:
             values = (np.geomspace if spacing == "log" else np.linspace)(low, high, points).tolist()
     t.finish()
     explicit = values is not None and "values" in t
+    check = (lambda v: param_problem(param, v)) if isinstance(param, Param) else param.check
     for value in values if explicit else (low, high):  # a generated axis lies between its checked ends
-        problem = param.check(value) if param.check else None
+        problem = check(value) if check else None
         if problem:
             raise t.error("values" if "values" in t else ("min" if value == low else "max"), problem)
     return SampledVariable(name, float(low), float(high), None if values is None else tuple(map(float, values)))
+
+
+def _check_plausible(config, variables, vtable: Table):
+    """Refuse a plan whose box has an implausible corner (the seat outside the
+    body, a suspension sinking under its weight: :func:`susopt.config.model.box_problem`)."""
+    box = {v.name: (v.low, v.high) for v in variables if not v.name.startswith(ROAD)}
+    found = box_problem(config.model, config.params, box) if box else None
+    if found is not None:
+        raise vtable.error(found[0], found[1])
 
 
 def _check_disturbance(config, variables, vtable):
@@ -384,15 +422,22 @@ def _check_disturbance(config, variables, vtable):
                                    "delay); sweeping it is not supported yet")
 
 
-def _check_stationary(table: Table, config, keys):
+def _check_stationary(table: Table, config, keys, variables, vtable: Table):
     """Refuse stationary metrics the model or road cannot give (a nonlinear
     model, tyre damping with the tyre-load ratio, ...), with the
-    ``susopt.analysis.stationary`` message, by computing them at the config's values."""
+    ``susopt.analysis.stationary`` message, by computing them at the config's
+    values, and those some design of the plan cannot give (a tyre damping
+    variable above 0 with the tyre-load ratio, named)."""
     from ...analysis import stationary
     try:
         stationary.metrics(config.model, config.params, config.excitation, keys)
     except stationary.StationaryError as exc:
         raise table.error("metrics", str(exc)) from None
+    box = {v.name: (v.low, v.high) for v in variables if not v.name.startswith(ROAD)}
+    for key in keys:
+        why = stationary.unavailable(config.model, config.excitation, None, key, box)
+        if why:
+            raise vtable.error(next(n for n in box if n.endswith("tire_damping")), why)
 
 
 def _check_budget(config, spec: SweepSpec, table: Table):
@@ -408,11 +453,32 @@ def _check_budget(config, spec: SweepSpec, table: Table):
             biggest.name, {}) else "values")
     table_bytes = points * (len(spec.columns) + len(spec.variables) + len(spec.scenario_columns)) * 8.0
     work = points * samples * outputs * max(1, len(spec.scenarios))
-    if table_bytes > budget.MEMORY or work > WORK_BUDGET:
+    memory = budget.memory_budget()
+    if table_bytes > memory or work > WORK_BUDGET:
         raise table.error(key, f"the plan has {points:.4g} designs: {budget.gib(table_bytes)} of results and "
                           f"{work:.3g} output samples to compute, beyond the sweep's budgets of "
-                          f"{budget.gib(budget.MEMORY)} and {WORK_BUDGET:.0e} samples (susopt.config.budget.MEMORY, "
-                          "susopt.jobs.sweep.run.WORK_BUDGET); use fewer designs or split the sweep")
+                          f"{budget.gib(memory)} and {WORK_BUDGET:.0e} samples (SUSOPT_MEMORY_BUDGET, "
+                          "susopt.jobs.sweep.spec.WORK_BUDGET); use fewer designs or split the sweep")
+    budget.check(_work(config, spec, points), table.file, table.key(key),
+                 "use fewer designs or scenarios (on a cluster, SUSOPT_TIME_BUDGET raises the limit)")
+
+
+def _work(config, spec: SweepSpec, points: int) -> budget.Work:
+    """Estimated work of the plan: every design (and the sensitivities' 2 d + 1)
+    in every scenario through the vector kernel on every core, or the
+    stationary metrics' Lyapunov solves (:data:`susopt.config.budget.COSTS`)."""
+    designs = (points + 2 * len(spec.variables) + 1) * max(1, len(spec.scenarios))
+    steps = budget.n_steps(config.t_end, config.dt)
+    model = config.model
+    seconds = 0.0
+    if not all(map(is_stationary, spec.metrics)):
+        step = budget.model_step(model, config.method)
+        seconds += (designs * steps * (step.ops + step.out_ops) * budget.COSTS.kernel_op / budget.cores()
+                    + budget.COSTS.compile_fixed + budget.COSTS.compile_op * (step.ops + step.out_ops)
+                    + budget.road_seconds(model, config.excitation, steps) * max(1, len(spec.scenarios)))
+    if any(map(is_stationary, spec.metrics)):
+        seconds += designs * (model.x.numel() + 4) ** 3 * budget.COSTS.lyapunov_op
+    return budget.Work(seconds, 0.0, f"{designs:,} designs of {steps:,} steps on {budget.cores()} core(s)")
 
 
 def _check_stability(config, spec: SweepSpec, vtable: Table):

@@ -17,7 +17,7 @@ import pandas as pd
 from scipy.integrate import solve_ivp
 
 from ...analysis import analytic
-from ...config import load
+from ...config import budget, load
 from ...errors import SolverError
 from ...sim.integrate import LABELS, METHODS, ORDER, stability_limit
 from ...sim.simulation import Simulation
@@ -256,6 +256,8 @@ def run(config, levels: int = LEVELS, progress=None) -> dict:
     receives one line per finished run."""
     say = progress or (lambda line: None)
     dts = ladder(config, levels)
+    budget.check(budget.validate(config, dts, is_linear(config.model) and on_grid(config.excitation.breakpoints, dts[-1])),
+                 config.path, "simulation.t_end", "use a shorter t_end (the ladder's finest step is fixed by dt)")
     rows, summary = [], {}
     t_fine = dts[-1] * np.arange(int(np.ceil(config.t_end / dts[-1] - 1e-9)) + 1)
     say(f"reference on {t_fine.size - 1:,} steps of {dts[-1]:.4g} s")
