@@ -70,7 +70,11 @@ class Costs:
       step, on one core;
     - ``qp_op``: one OSQP iteration per nonzero of an MPC's QP, with
       ``qp_iterations`` iterations per solve;
-    - ``step_overhead``: one step of a Python loop (a closed-loop controller sample);
+    - ``step_overhead``: one step of a Python loop (a closed-loop controller
+      sample), ``controller_fixed`` setting one controller up (its functions,
+      DARE, QP);
+    - ``kernel_fixed``: generating and compiling a sweep's vector kernel;
+    - ``figures``: drawing a command's figures and writing its files;
     - ``dop853_radian``: the variable-step reference of a nonlinear model
       (SciPy's DOP853 at rtol 1e-12, restarted at every kink), per radian of
       its fastest mode over the horizon;
@@ -92,13 +96,16 @@ class Costs:
     graph_op_bytes: float = 2.5
     compile_op: float = 4.0e-3
     compile_fixed: float = 2.0
-    road_sample: float = 1.0e-6
+    road_sample: float = 5.0e-7
     signal_sample: float = 1.0e-7
-    csv_value: float = 1.0e-6
+    csv_value: float = 3.0e-6
     kernel_op: float = 1.0e-9
     qp_op: float = 2.0e-8
     qp_iterations: int = 50
-    step_overhead: float = 3.0e-5
+    step_overhead: float = 1.0e-4
+    controller_fixed: float = 1.5
+    kernel_fixed: float = 5.0
+    figures: float = 3.0
     dop853_radian: float = 0.3
     ipopt_iterations: int = 60
     lm_iterations: int = 30
@@ -238,7 +245,8 @@ def simulate(config) -> Work:
     work = rollout(model, config.method, steps, excitation=config.excitation,
                    what=f"one rollout of {steps:,} steps")
     values = (steps + 1) * (model.x.numel() + len(model.output_names) + model.w.numel())
-    return Work(work.seconds + values * COSTS.csv_value, work.nbytes, work.what + " and its trajectory")
+    return Work(work.seconds + values * COSTS.csv_value + COSTS.figures, work.nbytes,
+                work.what + " and its trajectory")
 
 
 def validate(config, dts, exact: bool) -> Work:
@@ -262,7 +270,7 @@ def validate(config, dts, exact: bool) -> Work:
         omega = float(np.abs(model.eigenvalues(config.params)).max())
         reference = config.t_end * omega * COSTS.dop853_radian
     nbytes = work.nbytes + 8.0 * fine * (6 * nx + len(model.roles["displacement"]))
-    return Work(work.seconds + reference, nbytes,
+    return Work(work.seconds + reference + COSTS.figures, nbytes,
                 f"{2 * len(dts)} rollouts of up to {fine:,} steps and the {'exact' if exact else 'DOP853'} "
                 f"reference on {fine:,} steps")
 
@@ -281,9 +289,10 @@ def closed_loops(config, controllers) -> Work:
         qp = horizon * nx * (nx + nu) * COSTS.qp_op * COSTS.qp_iterations
         solves += samples if horizon else 0
         seconds += samples * (COSTS.step_overhead + qp) + steps * COSTS.vm_op * (step.ops + step.out_ops)
+        seconds += COSTS.controller_fixed
         seconds += road_seconds(model, config.excitation, steps)
         nbytes += 3 * 8.0 * (steps + 1) * (nx + len(model.output_names) + 2 * nu)
-    return Work(seconds, nbytes, f"{len(controllers)} closed loop(s) of {steps:,} steps"
+    return Work(seconds + COSTS.figures, nbytes, f"{len(controllers)} closed loop(s) of {steps:,} steps"
                 + (f", {solves:,.0f} QP solves" if solves else ""))
 
 
@@ -305,14 +314,16 @@ def tune(config, cases: int, variables: int, samples: int, solves: int) -> Work:
                + COSTS.compile_fixed + COSTS.compile_op * (step.ops + step.out_ops))
     rows = fstep.numel_out(0) + fout.numel_out(0)
     nbytes = graph_bytes + 3 * 8.0 * rows * (steps + 1)
-    return search + Work(seconds, nbytes, f"{samples * cases:,} candidate rollouts and {iterations:,} IPOPT "
+    return search + Work(seconds + COSTS.figures, nbytes, f"{samples * cases:,} candidate rollouts and {iterations:,} IPOPT "
                          f"iterations (at {COSTS.ipopt_iterations} per solve) of {steps:,} steps")
 
 
 def closed_loop_tune(config, controller, runs: int) -> Work:
     """Tuning a controller's parameters: ``runs`` closed loops (starts × evaluations)."""
     one = closed_loops(config, [controller])
-    return Work(one.seconds * runs, one.nbytes, f"{runs:,} closed loops of {n_steps(config.t_end, config.dt):,} steps")
+    fixed = COSTS.controller_fixed + COSTS.figures
+    return Work((one.seconds - fixed) * runs + fixed, one.nbytes,
+                f"{runs:,} closed loops of {n_steps(config.t_end, config.dt):,} steps")
 
 
 def identify(rhs_ops: int, states: int, samples: int, variables: int, starts: int, iterations: int) -> Work:
@@ -327,7 +338,7 @@ def identify(rhs_ops: int, states: int, samples: int, variables: int, starts: in
     seconds = evaluations * samples * per_sample * COSTS.compiled_op + COSTS.compile_fixed + \
         COSTS.compile_op * 4 * rhs_ops * (1 + variables + states)
     nbytes = 3 * 8.0 * samples * states * (1 + variables + states)
-    return Work(seconds, nbytes, f"{evaluations:,.0f} simulations of {samples:,} samples with "
+    return Work(seconds + COSTS.figures, nbytes, f"{evaluations:,.0f} simulations of {samples:,} samples with "
                 f"{variables} sensitivities (at {COSTS.substeps} substeps per sample)")
 
 

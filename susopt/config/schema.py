@@ -184,7 +184,8 @@ class Table:
         for name in self.data:
             if name not in valid:
                 suffix = hint(name, valid, "valid keys") if valid else " (this table takes no keys)"
-                raise self.error(name if len(name) <= 40 else name[:40] + "…", f"unknown key{suffix}")
+                raise self.error(name if len(name) <= 40 else f"{name[:40]}… ({len(name):,} characters)",
+                                 f"unknown key{suffix}")
 
 
 _KIND_TEXT = {

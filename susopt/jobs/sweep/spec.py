@@ -470,11 +470,11 @@ def _work(config, spec: SweepSpec, points: int) -> budget.Work:
     designs = (points + 2 * len(spec.variables) + 1) * max(1, len(spec.scenarios))
     steps = budget.n_steps(config.t_end, config.dt)
     model = config.model
-    seconds = 0.0
+    seconds = budget.COSTS.figures
     if not all(map(is_stationary, spec.metrics)):
         step = budget.model_step(model, config.method)
         seconds += (designs * steps * (step.ops + step.out_ops) * budget.COSTS.kernel_op / budget.cores()
-                    + budget.COSTS.compile_fixed + budget.COSTS.compile_op * (step.ops + step.out_ops)
+                    + budget.COSTS.kernel_fixed + budget.COSTS.compile_op * (step.ops + step.out_ops)
                     + budget.road_seconds(model, config.excitation, steps) * max(1, len(spec.scenarios)))
     if any(map(is_stationary, spec.metrics)):
         seconds += designs * (model.x.numel() + 4) ** 3 * budget.COSTS.lyapunov_op

@@ -123,7 +123,8 @@ def parse(table, config) -> Spec:
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
     table.finish()
     _check_stationary_box(table, config, variables, [*objective, *constraints])
-    _check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations)
+    _check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
+                controller_variables)
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
                 evaluations, scenarios, aggregate)
 
@@ -407,14 +408,21 @@ def _check_stationary_box(table, config, variables, metrics):
                 raise table.error(f"variables.{damped}" if damped else "objective", why)
 
 
-def _check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations):
+def _check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
+                controller_variables):
     """Refuse a tune estimated beyond the time or memory budget
-    (:mod:`susopt.config.budget`), naming the key that sets its size."""
+    (:mod:`susopt.config.budget`), naming the key that sets its size. A
+    controller tune counts one closed loop per candidate and per local
+    evaluation: ``max_evaluations`` per start derivative-free, the IPOPT
+    iterations of :data:`susopt.config.budget.COSTS` through a smooth law."""
     from . import closed_loop as control_tuning
     if controller:
         ctrl = {c.name: c for c in control_tuning.controllers_of(config)}[controller]
-        work = budget.closed_loop_tune(config, ctrl, starts * evaluations)
-        key, advice = "max_evaluations", "use fewer starts or evaluations, or a shorter t_end"
+        smooth = (ctrl.law() is not None and ctrl.kind not in control_tuning.NONSMOOTH
+                  and all(v.kind == "law" for v in controller_variables.values()))
+        local = budget.COSTS.ipopt_iterations if smooth else evaluations
+        work = budget.closed_loop_tune(config, ctrl, samples + starts * local)
+        key, advice = "max_evaluations" if not smooth else "starts", "use fewer starts or evaluations, or a shorter t_end"
     else:
         solves = starts + (pareto[1] if pareto else 0)
         work = budget.tune(config, max(1, len(scenarios)), len(variables), samples, solves)
