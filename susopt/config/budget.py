@@ -179,7 +179,7 @@ class Work:
 
 
 @dataclass(frozen=True)
-class Step:
+class StepSize:
     """The size of one step Function: its CasADi instructions (``ops``), those
     of the outputs evaluated beside it (``out_ops``) and the sum of its input
     sizes (``inputs``: the rows a rollout's graph slices per step)."""
@@ -189,21 +189,21 @@ class Step:
     inputs: int
 
     @classmethod
-    def of(cls, step, outputs=None) -> "Step":
+    def of(cls, step, outputs=None) -> "StepSize":
         return cls(step.n_instructions(), outputs.n_instructions() if outputs is not None else 0,
                    sum(step.numel_in(i) for i in range(step.n_in())))
 
 
-def model_step(model, method: str = "rk4") -> Step:
-    """:class:`Step` of ``model``'s integrator step and outputs (counted once per model and method)."""
+def model_step(model, method: str = "rk4") -> StepSize:
+    """:class:`StepSize` of ``model``'s integrator step and outputs (counted once per model and method)."""
     from ..sim.integrate import step_function
     counted = model.__dict__.setdefault("_budget_steps", {})
     if method not in counted:
-        counted[method] = Step.of(step_function(model, method), model.h)
+        counted[method] = StepSize.of(step_function(model, method), model.h)
     return counted[method]
 
 
-def graph(step: Step, steps: float) -> tuple[float, float]:
+def graph(step: StepSize, steps: float) -> tuple[float, float]:
     """(seconds, bytes) of building the expression graph of a rollout of
     ``steps`` steps of ``step`` (``mapaccum``: it grows with the horizon)."""
     return (steps * step.inputs * COSTS.build_input,
@@ -307,7 +307,7 @@ def tune(config, cases: int, variables: int, samples: int, solves: int) -> Work:
     search = rollout(model, config.method, steps, runs=samples * cases, excitation=config.excitation)
     outputs = list(range(min(4, len(model.output_names))))
     fstep, fout = sensitivity_step(model, variables, outputs, config.method)
-    step = Step.of(fstep, fout)
+    step = StepSize.of(fstep, fout)
     iterations = solves * COSTS.ipopt_iterations * cases
     build_seconds, graph_bytes = graph(step, steps)
     seconds = (iterations * steps * (step.ops + step.out_ops) * COSTS.compiled_op + cases * build_seconds
