@@ -97,7 +97,7 @@ def measure(folder: Path) -> None:
     for command, path, extra in cases(folder):
         with tempfile.TemporaryDirectory() as cache:
             proc = subprocess.run([sys.executable, "-c", JOB, command, str(path), *extra], cwd=ROOT,
-                                  capture_output=True, text=True, env={**__import__("os").environ,
+                                  capture_output=True, text=True, check=False, env={**__import__("os").environ,
                                                                        "SUSOPT_CACHE": cache})
         if proc.returncode:
             print(f"{command:9s} {path.stem:34s} failed: {proc.stderr.strip().splitlines()[-1]}")

@@ -223,7 +223,7 @@ def test_element_tables_are_limited_in_points():
 def _cli(*argv, env=None, timeout=60):
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "susopt.cli", *map(str, argv)], capture_output=True, text=True,
-                          timeout=timeout, env={**os.environ, **(env or {})}, cwd=ROOT)
+                          timeout=timeout, env={**os.environ, **(env or {})}, cwd=ROOT, check=False)
     return proc.returncode, proc.stdout, proc.stderr, time.perf_counter() - t0
 
 
@@ -342,7 +342,7 @@ def test_half_hour_jobs_are_refused_before_any_work(case, monkeypatch, write_tom
 
 
 def test_the_time_budget_comes_from_the_environment(monkeypatch, tmp_path):
-    code, out, err, wall = _cli("simulate", CONFIGS / "quarter_car.toml", "--out", tmp_path / "o",
+    code, out, err, _ = _cli("simulate", CONFIGS / "quarter_car.toml", "--out", tmp_path / "o",
                                 env={"SUSOPT_TIME_BUDGET": "0.01"})
     assert code == 2 and not out and len(err.strip().splitlines()) == 1, err
     assert "simulation.t_end: estimated" in err and "SUSOPT_TIME_BUDGET" in err and not (tmp_path / "o").exists()
@@ -377,7 +377,7 @@ def test_sweep_workers_beyond_the_cores_warn_and_use_the_cores(run_cli, write_to
     qc = (CONFIGS / "quarter_car.toml").read_text().split("[tune]")[0].replace("t_end = 5.0 ", "t_end = 1.0 ")
     path = write_toml(qc + '[sweep]\nmetrics = ["peak_displacement"]\n[sweep.variables]\n'
                            "damping = { values = [500.0, 1000.0, 2000.0] }\n")
-    code, out, err = run_cli("sweep", path, "--workers", "10000")
+    code, _, err = run_cli("sweep", path, "--workers", "10000")
     assert code == 0, err
     assert f"10000 workers requested, this machine gives {budget.cores()} core(s)" in err
 
@@ -400,7 +400,7 @@ def test_an_unreachable_scheduler_is_one_line_within_seconds(address, fragment, 
     qc = (CONFIGS / "quarter_car.toml").read_text().split("[tune]")[0]
     path = write_toml(qc + "[sweep]\n[sweep.variables]\ndamping = { values = [500.0, 1000.0] }\n")
     t0 = time.perf_counter()
-    code, out, err = run_cli("sweep", path, "--scheduler", address)
+    code, _, err = run_cli("sweep", path, "--scheduler", address)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "--scheduler" in err and fragment in err, err
     assert time.perf_counter() - t0 < 15  # not distributed's 20 s connect timeout
 

@@ -27,8 +27,11 @@ measured time side by side for every command.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
+
+import numpy as np
 
 from ..errors import ConfigError
 
@@ -86,7 +89,9 @@ class Costs:
       steps included), ``substeps`` RK4 substeps per record sample (adaptive:
       8 on the MR damper record);
     - ``lyapunov_op``: a stationary variance (Lyapunov equation) of one
-      design, per cube of its states (the model's and the Wk filter's).
+      design, per cube of its states (the model's and the Wk filter's);
+    - ``exponential_op``: validate's exact exponential reference, per square
+      of the states and per step (besides its road samples at six Gauss nodes).
     """
 
     vm_op: float = 2.0e-8
@@ -112,6 +117,7 @@ class Costs:
     lm_evaluations: float = 1.5
     substeps: int = 8
     lyapunov_op: float = 1.0e-8
+    exponential_op: float = 1.0e-8
 
 
 COSTS = Costs()
@@ -173,7 +179,7 @@ class Work:
     nbytes: float = 0.0
     what: str = ""
 
-    def __add__(self, other: "Work") -> "Work":
+    def __add__(self, other: Work) -> Work:
         what = "; ".join(w for w in (self.what, other.what) if w)
         return Work(self.seconds + other.seconds, max(self.nbytes, other.nbytes), what)
 
@@ -189,7 +195,7 @@ class StepSize:
     inputs: int
 
     @classmethod
-    def of(cls, step, outputs=None) -> "StepSize":
+    def of(cls, step, outputs=None) -> StepSize:
         return cls(step.n_instructions(), outputs.n_instructions() if outputs is not None else 0,
                    sum(step.numel_in(i) for i in range(step.n_in())))
 
@@ -216,27 +222,27 @@ def road_seconds(model, excitation, steps: float) -> float:
     return 3 * steps * max(1, model.w.numel() // 2) * per
 
 
-def rollout(model, method: str, steps: float, runs: float = 1, compiled: bool = True, builds: float = 1,
+def rollout(model, method: str, steps: float, runs: float = 1, compiled: bool = True,
             excitation=None, what: str = "") -> Work:
     """``runs`` evaluations of a rollout of ``steps`` steps, its graph built
-    ``builds`` times (:func:`graph`), compiled once (``compiled``) and the
-    disturbance of ``excitation`` sampled once. Memory: the graph and one
-    run's states, outputs and disturbance (three copies: arrays, frame, text)."""
+    once (:func:`graph`), compiled once (``compiled``) and the disturbance of
+    ``excitation`` sampled once. Memory: the graph and one run's states,
+    outputs and disturbance (three copies: arrays, frame, text)."""
     step = model_step(model, method)
     seconds = runs * steps * (COSTS.compiled_op if compiled else COSTS.vm_op) * (step.ops + step.out_ops)
     build_seconds, graph_bytes = graph(step, steps)
-    seconds += builds * build_seconds
+    seconds += build_seconds
     if compiled:
         seconds += COSTS.compile_fixed + COSTS.compile_op * (step.ops + step.out_ops)
     if excitation is not None:
         seconds += road_seconds(model, excitation, steps)
     rows = model.x.numel() + len(model.output_names) + 3 * model.w.numel() + model.u.numel()
-    return Work(seconds, (graph_bytes if builds else 0.0) + 3 * 8.0 * rows * (steps + 1), what)
+    return Work(seconds, graph_bytes + 3 * 8.0 * rows * (steps + 1), what)
 
 
 def n_steps(t_end: float, dt: float) -> int:
     """Steps of the grid 0 .. t_end in steps dt (as :class:`susopt.sim.simulation.Simulation`)."""
-    return int(-(-t_end // dt)) if t_end / dt > 1e-9 else 1
+    return max(1, math.ceil(t_end / dt - 1e-9))
 
 
 def simulate(config) -> Work:
@@ -255,7 +261,6 @@ def validate(config, dts, exact: bool) -> Work:
     states, else on the VM over t_end), and the reference on the finest grid:
     the exact exponential (``exact``: a linear model, breakpoints on the grid)
     or DOP853 (priced per radian of the fastest mode: :data:`COSTS` ``dop853_radian``)."""
-    import numpy as np
     model, fine = config.model, n_steps(config.t_end, dts[-1])
     compiled = model.x.numel() > 4
     work = Work(0.0)
@@ -265,7 +270,7 @@ def validate(config, dts, exact: bool) -> Work:
         work = work + rollout(model, "euler", steps, compiled=compiled, excitation=config.excitation)
     nx = model.x.numel()
     if exact:
-        reference = 4 * road_seconds(model, config.excitation, fine) + fine * nx * nx * 1e-8
+        reference = 4 * road_seconds(model, config.excitation, fine) + fine * nx * nx * COSTS.exponential_op
     else:
         omega = float(np.abs(model.eigenvalues(config.params)).max())
         reference = config.t_end * omega * COSTS.dop853_radian
@@ -370,6 +375,7 @@ def workers(requested: int | None) -> int | None:
     available = cores()
     if requested > available:
         import warnings
+
         from ..errors import PerformanceWarning
         warnings.warn(f"{requested} workers requested, this machine gives {available} core(s): using "
                       f"{available} (more threads than cores only add memory)", PerformanceWarning, stacklevel=2)

@@ -459,13 +459,12 @@ def geometry(values) -> tuple[tuple[str, ...], str] | None:
     a, b = values["front_axle_distance"], values["rear_axle_distance"]
     half = max(values["front_track"], values["rear_track"]) / 2
     if not -b <= x <= a:
-        return (("seat_x", "front_axle_distance" if x > a else "rear_axle_distance"),
-                f"the seat at seat_x = {x:g} m lies outside the body's footprint: the wheelbase runs from "
-                f"-{b:g} m (rear axle) to {a:g} m (front axle)")
+        problem = (f"the seat at seat_x = {x:g} m lies outside the body's footprint: the wheelbase runs from "
+                   f"-{b:g} m (rear axle) to {a:g} m (front axle)")
+        return ("seat_x", "front_axle_distance" if x > a else "rear_axle_distance"), problem
     if abs(y) > half:
-        return (("seat_y", "front_track", "rear_track"),
-                f"the seat at seat_y = {y:g} m lies outside the body's footprint: half the wider track is "
-                f"{half:g} m")
+        problem = f"the seat at seat_y = {y:g} m lies outside the body's footprint: half the wider track is {half:g} m"
+        return ("seat_y", "front_track", "rear_track"), problem
     return None
 
 

@@ -75,6 +75,7 @@ def check_reachable(address: str) -> None:
     ``tls://`` is checked for the connection only, other schemes are left to dask."""
     import socket
     from urllib.parse import urlsplit
+
     from ...errors import ConfigError
     parts = urlsplit(address if "://" in address else f"tcp://{address}")
     if parts.scheme not in ("tcp", "tls"):

@@ -200,7 +200,8 @@ def _variables(table, config) -> tuple[dict, str | None, dict]:
             value = sub.data[name]  # static.spring_compression = [...] arrives as {"static": {...}}
             full = next(iter(flatten({name: value}))) if isinstance(value, dict) and value else name
             raise sub.error(full, unknown_parameter(model, full))
-        variables[name] = _bounds(sub, name, lambda v, q=model.param(name): param_problem(q, v))
+        param = model.param(name)
+        variables[name] = _bounds(sub, name, lambda v, q=param: param_problem(q, v))
     controller, extra, controller_variables = control_tuning.parse_variables(sub, config)
     if not variables and not extra:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
