@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from susopt.output import report
 from susopt.cli import main
+from susopt.output import report
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"

@@ -17,7 +17,16 @@ from functools import cached_property
 
 import numpy as np
 
-from ...analysis.sampling import METHODS, Grid, LatinHypercube, OneAtATime, Plan, SampledVariable, SobolPlan
+from ...analysis.sampling import (
+    METHODS,
+    Grid,
+    LatinHypercube,
+    OneAtATime,
+    Plan,
+    SampledVariable,
+    SobolPlan,
+    check_sobol_samples,
+)
 from ...config import budget
 from ...config.excitation import FIELDS, ROAD_SCHEMAS
 from ...config.model import DERIVED, box_problem, param_problem, replaced, unknown_parameter
@@ -293,6 +302,8 @@ def _samples(table: Table, method: str) -> int:
     if method == "sobol" and samples & (samples - 1):
         raise table.error("samples", f"must be a power of two for the Sobol sequence, got {samples} "
                           f"(e.g. {1 << (samples.bit_length() - 1)} or {1 << samples.bit_length()})")
+    if method == "sobol" and check_sobol_samples(samples):
+        raise table.error("samples", check_sobol_samples(samples))
     return samples
 
 

@@ -32,8 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ....errors import ConfigError
-from ....errors import hint
+from ....errors import ConfigError, hint
 from .build import FMUSpec, work_sizes
 from .description import Variable
 from .names import input_name, output_unit, plain_unit
