@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ...config import inherit
+from ...config import budget, inherit
 from ...config.model import param_key
 from ...config.schema import SCHEMAS, Derived, Key, Table, nonnegative, positive, register
 from ...errors import hint
