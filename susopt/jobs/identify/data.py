@@ -95,19 +95,19 @@ def _numbers(text, name: str, path: Path, config_file, key: str, first_line: int
 
 class _Budget:
     """Refuses, in one line naming the data key, a record whose kept samples
-    need more than :data:`susopt.config.budget.MEMORY` (checked before reading
+    need more than :func:`susopt.config.budget.memory_budget` (checked before reading
     from the file size, and while reading)."""
 
     def __init__(self, path: Path, config_file, key: str, per_sample: int):
         self.path, self.config_file, self.key, self.per_sample = path, config_file, key, per_sample
 
     def check(self, samples: float, about: bool) -> None:
-        need = samples * self.per_sample
-        if need > budget.MEMORY:
+        need, memory = samples * self.per_sample, budget.memory_budget()
+        if need > memory:
             raise DataError(self.config_file, self.key,
                             f"{'about ' if about else ''}{samples:,.0f} samples of {printable(self.path.name)} "
                             f"are fitted or simulated, needing about {budget.gib(need)}, beyond the memory budget "
-                            f"of {budget.gib(budget.MEMORY)} (SUSOPT_MEMORY_BUDGET): use a shorter window")
+                            f"of {budget.gib(memory)} (SUSOPT_MEMORY_BUDGET, bytes): use a shorter window")
 
     def before_reading(self, first_t: np.ndarray, span: tuple[float, float] | None) -> None:
         """Estimate the kept samples from the file size and the first chunk's sample rate."""
