@@ -123,16 +123,21 @@ def _tune(config, out, args) -> int:
 def _sweep(config, out, args) -> int:
     from .errors import ConfigError
     from .jobs.sweep import section, sweep
-    from .jobs.sweep.checkpoint import CHECKPOINT
+    from .jobs.sweep.checkpoint import CHECKPOINT, freed_when_full
     from .output.folder import work_folder
     if args.workers is not None and args.workers < 1:
         raise ConfigError(config.path, "", f"--workers must be >= 1, got {args.workers}")
     section(config)
     bar = ProgressBar("sweep", "designs")
-    result = sweep(config, workers=args.workers, scheduler=args.scheduler,
-                   checkpoint=work_folder(out, CHECKPOINT), progress=bar)
+    parts = work_folder(out, CHECKPOINT)
+    try:
+        result = sweep(config, workers=args.workers, scheduler=args.scheduler, checkpoint=parts, progress=bar)
+    except BaseException:
+        bar.close(finished=False)
+        raise
     bar.close()
-    result.save(out)
+    with freed_when_full(parts):  # a full disk: the parts go, not only the unfinished set
+        result.save(out)
     _say(result.headline())
     if result.nan.get("settling_time"):
         _err(f"susopt: warning: settling_time is NaN for {result.nan['settling_time']} of {result.points} "
@@ -251,9 +256,15 @@ class ProgressBar:
         return (f"{self.label} [{'#' * int(24 * frac):<24}] {100 * frac:5.1f}% {self.done:,}/{self.total:,} "
                 f"{self.unit} {rate:,.0f}/s ETA {eta_text}")
 
-    def close(self):
-        if self.total is not None:
+    def close(self, finished: bool = True):
+        """Print the final line; for a run that failed (not ``finished``) only end
+        the live line, so that the error gets a line of its own."""
+        if self.total is None:
+            return
+        if finished:
             print(("\r" if self.live else "") + self.line(), file=sys.stderr)
+        elif self.live:
+            print(file=sys.stderr)
 
 
 EPILOG = """\

@@ -315,6 +315,26 @@ def work_folder(out, name: str) -> Path:
     return folder
 
 
+def remove_work_folder(folder) -> None:
+    """Remove the work folder ``folder`` of :func:`work_folder` if empty (its
+    owner removes its own files first); its output folder too when that holds
+    nothing else (no previous set: only the mark :func:`work_folder` wrote), so
+    a failed first run leaves no folder."""
+    folder = Path(folder)
+    try:
+        folder.rmdir()
+    except OSError:
+        return
+    out, mark = folder.parent, folder.parent / MARK
+    try:
+        alone = [p.name for p in out.iterdir()] == [MARK] and json.loads(mark.read_text()).get("command") == "work"
+    except (OSError, ValueError):
+        return
+    if alone:
+        mark.unlink()
+        out.rmdir()
+
+
 # -- single files written atomically (work files, caches) --------------------------------
 
 @contextmanager

@@ -43,7 +43,7 @@ from ...config import budget, load
 from ...errors import ConfigError
 from ...metrics import registry as _metrics
 from . import conditions
-from .checkpoint import Checkpoint, config_hash
+from .checkpoint import Checkpoint, config_hash, freed_when_full
 from .conditions import aggregate
 from .distributed import check_reachable, dask_available, run_dask
 from .evaluate import Sweep
@@ -143,8 +143,27 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
     n_chunks = -(-points // spec.chunk)
     bounds = [(i * spec.chunk, min(points, (i + 1) * spec.chunk)) for i in range(n_chunks)]
     values = np.empty((n_cases, points, n_metrics))  # part k = s · n_chunks + i: chunk i of scenario s
-    store = Checkpoint(checkpoint, digest, n_cases * n_chunks, points) if checkpoint is not None else None
-    todo = [[] for _ in cases]
+    with freed_when_full(checkpoint):
+        store = Checkpoint(checkpoint, digest, n_cases * n_chunks, points) if checkpoint is not None else None
+        todo = _resume(store, values, bounds)
+        evaluators, kernel = [], None
+        for _, case in cases:
+            evaluators.append(Sweep(case, threads=workers, spec=spec, kernel=kernel))
+            kernel = evaluators[-1].kernel
+        size = [hi - lo for lo, hi in bounds]
+        computed = sum(size[i] for chunks in todo for i in chunks)
+        elapsed = _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress)
+    resumed = n_cases * n_chunks - sum(map(len, todo))
+    return _result(config, spec, values, evaluators, digest, (computed, resumed, elapsed),
+                   kernel.threads if kernel and not scheduler else None, scheduler, kernel.lanes if kernel else None)
+
+
+def _resume(store, values: np.ndarray, bounds) -> list[list[int]]:
+    """Copy the usable finished chunks of ``store`` into ``values`` (scenarios ×
+    designs × metrics); the chunks left to compute, per scenario. Parts that
+    fail their checksum or shape are recomputed, with one notice."""
+    n_cases, n_chunks, n_metrics = values.shape[0], len(bounds), values.shape[2]
+    todo = [[] for _ in range(n_cases)]
     for s in range(n_cases):
         for i, (lo, hi) in enumerate(bounds):
             part = store.done(s * n_chunks + i, hi - lo, n_metrics) if store else None
@@ -152,14 +171,19 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
                 todo[s].append(i)
             else:
                 values[s, lo:hi] = part
-    evaluators, kernel = [], None
-    for _, case in cases:
-        evaluators.append(Sweep(case, threads=workers, spec=spec, kernel=kernel))
-        kernel = evaluators[-1].kernel
-    size = [hi - lo for lo, hi in bounds]
-    computed = sum(size[i] for chunks in todo for i in chunks)
+    if store:
+        store.warn_bad()
+    return todo
+
+
+def _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress) -> float:
+    """Evaluate the chunks ``todo`` of every scenario into ``values``, each saved
+    to ``store`` as it is done (locally, or on the Dask ``scheduler``); the
+    seconds it took. A KeyboardInterrupt is re-raised saying what the checkpoint keeps."""
+    n_chunks, plan = len(bounds), evaluators[0].spec.plan
+    computed = sum(bounds[i][1] - bounds[i][0] for chunks in todo for i in chunks)
     try:
-        total, done = n_cases * points, [n_cases * points - computed]
+        total, done = values.shape[0] * plan.size, [values.shape[0] * plan.size - computed]
         if progress:
             progress(done[0], total)
         t0 = time.perf_counter()
@@ -178,16 +202,13 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
             else:
                 for i, chunk_values in evaluator.stream((i, plan.rows(*bounds[i])) for i in todo[s]):
                     write(i, chunk_values)
-        elapsed = time.perf_counter() - t0
+        return time.perf_counter() - t0
     except KeyboardInterrupt:
         if store:
             kept = len(list(store.folder.glob("part_*.npy")))
-            raise KeyboardInterrupt(f"{kept} of {n_cases * n_chunks} chunks are kept in {store.folder}; "
+            raise KeyboardInterrupt(f"{kept} of {values.shape[0] * n_chunks} chunks are kept in {store.folder}; "
                                     "rerun the same command to resume") from None
         raise
-    resumed = n_cases * n_chunks - sum(map(len, todo))
-    return _result(config, spec, values, evaluators, digest, (computed, resumed, elapsed),
-                   kernel.threads if kernel and not scheduler else None, scheduler, kernel.lanes if kernel else None)
 
 
 def _result(config, spec: SweepSpec, values, evaluators, digest, counts, workers, scheduler, lanes) -> SweepResult:
