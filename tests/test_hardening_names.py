@@ -141,7 +141,7 @@ def test_a_data_file_name_cannot_break_params_toml():
     system = SimpleNamespace(kind="quarter_car", params=[param])
     record = SimpleNamespace(path=Path("/data") / hostile, window=(0.0, 1.0))
     result = SimpleNamespace(config=SimpleNamespace(system=system, record=record), status="converged",
-                             values={"damping": 1500.0}, parameters={"damping": {"std_error": 3.0}}, damper=None)
+                             values={"damping": 1500.0}, parameters={"damping": {"std_error": 3.0, "std_error_robust": 4.0}}, damper=None)
     text = toml_text(result)
     data = tomllib.loads(text)
     assert data == {"model": {"kind": "quarter_car", "params": {"damping": 1500.0}}}
