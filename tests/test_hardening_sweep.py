@@ -255,3 +255,13 @@ def test_a_changed_config_discards_the_checksums_too(finished, write_toml):
     manifest = json.loads((parts / "manifest.json").read_text())
     assert manifest["chunks"] == CHUNKS and len(list(parts.glob("part_*.sha256"))) == CHUNKS
     assert len(list(parts.glob("part_*.npy"))) == CHUNKS
+
+
+@pytest.mark.parametrize("manifest", [b"\xff{not json", b"[1, 2]", b""])
+def test_a_damaged_manifest_discards_the_parts_saying_why(finished, manifest):
+    path, parts, table = finished
+    (parts / "manifest.json").write_bytes(manifest)
+    with pytest.warns(susopt.ResumeWarning, match="cannot be resumed: its manifest.json is unreadable") as caught:
+        result = S.sweep(load(path), workers=1, checkpoint=parts)
+    assert len(caught) == 1 and result.resumed_chunks == 0
+    np.testing.assert_array_equal(result.table, table)

@@ -53,14 +53,18 @@ class Checkpoint:
         manifest = self.folder / "manifest.json"
         try:
             old = json.loads(manifest.read_text())
-        except (OSError, ValueError):
+        except FileNotFoundError:
             old = {}
+        except (OSError, ValueError):
+            old = None
+        old = old if isinstance(old, dict) else None  # None: a manifest that cannot be read
         stale = sorted(self.folder.glob("part_*.npy"))
-        if old.get("config_hash") != digest:
+        if old is None or old.get("config_hash") != digest:
             if stale:
-                warnings.warn(f"sweep: the config changed since the unfinished sweep in {self.folder} "
-                              f"(hash {old.get('config_hash')} -> {digest}); discarding its {len(stale)} "
-                              "chunk(s) and starting over", ResumeWarning, stacklevel=3)
+                why = (f"its {manifest.name} is unreadable" if old is None else
+                       f"the config changed since (hash {old.get('config_hash')} -> {digest})")
+                warnings.warn(f"sweep: the unfinished sweep in {self.folder} cannot be resumed: {why}; "
+                              f"discarding its {len(stale)} chunk(s) and starting over", ResumeWarning, stacklevel=3)
             for part in [*stale, *self.folder.glob("part_*.sha256")]:
                 part.unlink()
             io.write_json({"config_hash": digest, "points": points, "chunks": n_chunks}, manifest)
