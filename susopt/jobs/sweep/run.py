@@ -14,8 +14,10 @@ to record, upper limits on them and the scenarios. :func:`sweep`
    is stored; the values are those of the ``susopt.metrics.registry`` definitions);
 3. with a ``checkpoint`` folder (the CLI uses ``OUT/.sweep-parts/``) saves
    every chunk of ``chunk`` designs there as soon as it is done, beside a
-   manifest holding a hash of the config: a rerun after Ctrl-C or kill skips
-   the finished chunks, a changed config discards them (with a notice);
+   manifest holding a hash of the config, each part with its SHA-256
+   (:mod:`susopt.jobs.sweep.checkpoint`): a rerun after Ctrl-C or kill skips
+   the finished chunks, a changed config discards them and a damaged part is
+   recomputed (with a notice); on a full disk the parts are removed;
 4. runs the chunks locally (``workers`` threads) or on a Dask distributed
    cluster (``scheduler`` address), with the same values either way;
 5. with road variables (operating conditions), compares the designs
@@ -144,16 +146,14 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
     n_chunks = -(-points // spec.chunk)
     bounds = [(i * spec.chunk, min(points, (i + 1) * spec.chunk)) for i in range(n_chunks)]
     values = np.empty((n_cases, points, n_metrics))  # part k = s · n_chunks + i: chunk i of scenario s
+    evaluators, kernel = [], None
+    for _, case in cases:
+        evaluators.append(Sweep(case, threads=workers, spec=spec, kernel=kernel))
+        kernel = evaluators[-1].kernel
     with freed_when_full(checkpoint):
         store = Checkpoint(checkpoint, digest, n_cases * n_chunks, points) if checkpoint is not None else None
         todo = _resume(store, values, bounds)
-        evaluators, kernel = [], None
-        for _, case in cases:
-            evaluators.append(Sweep(case, threads=workers, spec=spec, kernel=kernel))
-            kernel = evaluators[-1].kernel
-        size = [hi - lo for lo, hi in bounds]
-        computed = sum(size[i] for chunks in todo for i in chunks)
-        elapsed = _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress)
+        computed, elapsed = _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress)
     resumed = n_cases * n_chunks - sum(map(len, todo))
     return _result(config, spec, values, evaluators, digest, (computed, resumed, elapsed),
                    kernel.threads if kernel and not scheduler else None, scheduler, kernel.lanes if kernel else None)
@@ -177,10 +177,11 @@ def _resume(store, values: np.ndarray, bounds) -> list[list[int]]:
     return todo
 
 
-def _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress) -> float:
+def _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress) -> tuple[int, float]:
     """Evaluate the chunks ``todo`` of every scenario into ``values``, each saved
     to ``store`` as it is done (locally, or on the Dask ``scheduler``); the
-    seconds it took. A KeyboardInterrupt is re-raised saying what the checkpoint keeps."""
+    designs computed and the seconds it took. A KeyboardInterrupt is re-raised
+    saying what the checkpoint keeps."""
     n_chunks, plan = len(bounds), evaluators[0].spec.plan
     computed = sum(bounds[i][1] - bounds[i][0] for chunks in todo for i in chunks)
     try:
@@ -203,7 +204,7 @@ def _compute(config, evaluators, store, values, bounds, todo, scheduler, digest,
             else:
                 for i, chunk_values in evaluator.stream((i, plan.rows(*bounds[i])) for i in todo[s]):
                     write(i, chunk_values)
-        return time.perf_counter() - t0
+        return computed, time.perf_counter() - t0
     except KeyboardInterrupt:
         if store:
             kept = len(list(store.folder.glob("part_*.npy")))
