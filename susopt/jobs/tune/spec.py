@@ -9,12 +9,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...config import budget, scenarios as _scenarios
+from ...config import scenarios as _scenarios
 from ...config.excitation import ROAD_SCHEMAS
-from ...config.model import box_problem, flatten, param_problem, unknown_parameter
+from ...config.model import flatten, param_problem, unknown_parameter
 from ...config.schema import SCHEMAS, Key, Table, interval, join_dotted, register
 from ...errors import hint
-from . import nlp as _nlp
+from . import limits, nlp as _nlp
 
 AGGREGATES = ("worst", "mean")
 """``[tune] aggregate``: minimise the largest scenario objective, or their weighted mean."""
@@ -122,9 +122,9 @@ def parse(table, config) -> Spec:
     starts, samples = _search(table, config)
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
     table.finish()
-    _check_stationary_box(table, config, variables, [*objective, *constraints])
-    _check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
-                controller_variables)
+    limits.check_stationary_box(table, config, variables, [*objective, *constraints])
+    limits.check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
+                       controller_variables)
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
                 evaluations, scenarios, aggregate)
 
@@ -207,7 +207,7 @@ def _variables(table, config) -> tuple[dict, str | None, dict]:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
     model_variables = {k: v for k, v in variables.items() if k in model.param_names}
     _check_disturbance(sub, config, model_variables)
-    _check_plausible(sub, config, model_variables)
+    limits.check_plausible(sub, config, model_variables)
     _check_box(sub, config, model_variables)
     variables.update(extra)
     return variables, controller, controller_variables
@@ -235,7 +235,7 @@ def _tune_scenarios(table, config, variables, metric_key) -> tuple:
     box = {k: v for k, v in variables.items() if k in config.model.param_names}
     for case in scenarios:
         vtable = Table(table.data.get("variables", {}), table.file, table.key("variables"))
-        _check_plausible(vtable, case.config, box, f" in scenario {case.name!r}")
+        limits.check_plausible(vtable, case.config, box, f" in scenario {case.name!r}")
         _check_box(vtable, case.config, box, f" in scenario {case.name!r}")
     if scenarios and not sum(case.weight for case in scenarios) > 0:
         raise table.error("scenarios", "the scenario weights must not all be 0")
@@ -394,49 +394,6 @@ def _check_box(sub, config, variables, where: str = ""):
     at = ", ".join(f"{k} = {v:g} {model.param(k).unit}" for k, v in values.items())
     raise sub.error(names[0], f"at {at}{where} {label} is unstable at dt = {config.dt:g} s (stability limit "
                     f"{h:.4g} s); narrow the box or use simulation.dt < {h:.4g} s")
-
-
-def _check_stationary_box(table, config, variables, metrics):
-    """Refuse a stationary metric that some design of the box cannot have (the
-    tyre-load ratio with a tyre damping variable above 0)."""
-    from ...analysis import stationary
-    box = {k: v for k, v in variables.items() if k in config.model.param_names}
-    for metric in metrics:
-        if metric in _nlp.STATIONARY:
-            why = stationary.unavailable(config.model, config.excitation, None, metric, box)
-            if why:
-                damped = next((n for n in box if n.endswith("tire_damping")), None)
-                raise table.error(f"variables.{damped}" if damped else "objective", why)
-
-
-def _check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
-                controller_variables):
-    """Refuse a tune estimated beyond the time or memory budget
-    (:mod:`susopt.config.budget`), naming the key that sets its size. A
-    controller tune counts one closed loop per candidate and per local
-    evaluation: ``max_evaluations`` per start derivative-free, the IPOPT
-    iterations of :data:`susopt.config.budget.COSTS` through a smooth law."""
-    from . import closed_loop as control_tuning
-    if controller:
-        ctrl = {c.name: c for c in control_tuning.controllers_of(config)}[controller]
-        smooth = (ctrl.law() is not None and ctrl.kind not in control_tuning.NONSMOOTH
-                  and all(v.kind == "law" for v in controller_variables.values()))
-        local = budget.COSTS.ipopt_iterations if smooth else evaluations
-        work = budget.closed_loop_tune(config, ctrl, samples + starts * local)
-        key, advice = "max_evaluations" if not smooth else "starts", "use fewer starts or evaluations, or a shorter t_end"
-    else:
-        solves = starts + (pareto[1] if pareto else 0)
-        work = budget.tune(config, max(1, len(scenarios)), len(variables), samples, solves)
-        key, advice = "starts", "use fewer starts, samples or scenarios, or a shorter t_end"
-    budget.check(work, table.file, table.key(key), advice)
-
-
-def _check_plausible(sub, config, variables, where: str = ""):
-    """Refuse a design box with an implausible corner (the seat outside the
-    body, a suspension sinking under its weight: :func:`susopt.config.model.box_problem`)."""
-    found = box_problem(config.model, config.params, variables) if variables else None
-    if found is not None:
-        raise sub.error(found[0], found[1] + where)
 
 
 def _check_disturbance(sub, config, variables):
