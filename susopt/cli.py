@@ -123,7 +123,7 @@ def _tune(config, out, args) -> int:
 def _sweep(config, out, args) -> int:
     from .errors import ConfigError
     from .jobs.sweep import section, sweep
-    from .jobs.sweep.checkpoint import CHECKPOINT, freed_when_full
+    from .jobs.sweep.checkpoint import CHECKPOINT, freed_when_full, remove_unused
     from .output.folder import work_folder
     if args.workers is not None and args.workers < 1:
         raise ConfigError(config.path, "", f"--workers must be >= 1, got {args.workers}")
@@ -134,6 +134,7 @@ def _sweep(config, out, args) -> int:
         result = sweep(config, workers=args.workers, scheduler=args.scheduler, checkpoint=parts, progress=bar)
     except BaseException:
         bar.close(finished=False)
+        remove_unused(parts)  # refused or stopped before its first chunk: no folder left behind
         raise
     bar.close()
     with freed_when_full(parts):  # a full disk: the parts go, not only the unfinished set

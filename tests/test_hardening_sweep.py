@@ -265,3 +265,25 @@ def test_a_damaged_manifest_discards_the_parts_saying_why(finished, manifest):
         result = S.sweep(load(path), workers=1, checkpoint=parts)
     assert len(caught) == 1 and result.resumed_chunks == 0
     np.testing.assert_array_equal(result.table, table)
+
+
+def test_a_refused_sweep_leaves_no_folder(write_toml, run_cli, tmp_path):
+    """Refused after the checkpoint folder was made (no scheduler answers): the
+    empty checkpoint and the --out it made go again, and the lock file."""
+    code, _, err = run_cli("sweep", write_toml(SWEEP), "--scheduler", "tcp://127.0.0.1:9")
+    assert code == 2 and "--scheduler" in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]
+
+
+def test_a_refused_sweep_keeps_the_parts_it_can_resume(write_toml, run_cli, tmp_path, monkeypatch):
+    path = write_toml(SWEEP)
+    _fill_disk_after(monkeypatch, 2, PermissionError(errno.EACCES, os.strerror(errno.EACCES), "part"))
+    assert run_cli("sweep", path, "--workers", "1")[0] == 2
+    parts = tmp_path / "out" / checkpoint.CHECKPOINT
+    assert len(list(parts.glob("part_*.npy"))) == 2
+    assert run_cli("sweep", path, "--scheduler", "tcp://127.0.0.1:9")[0] == 2
+    # the third chunk's checksum was written before its part failed: it stays, harmless
+    assert len(list(parts.glob("part_*.npy"))) == 2 and len(list(parts.glob("part_*.sha256"))) == 3
+    monkeypatch.setattr(checkpoint.io, "atomic", _REAL_ATOMIC)
+    code, _, err = run_cli("sweep", path, "--workers", "1")
+    assert code == 0 and "(29 computed, 2 chunk(s) resumed)" in err, err

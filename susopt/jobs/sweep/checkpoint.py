@@ -137,6 +137,14 @@ def remove(folder) -> int:
     return parts
 
 
+def remove_unused(folder) -> None:
+    """Remove the checkpoint in ``folder`` if it holds no part (a sweep refused
+    or stopped before its first chunk: nothing to resume), so that it leaves no
+    folder behind."""
+    if Path(folder).is_dir() and not any(Path(folder).glob("part_*.npy")):
+        remove(folder)
+
+
 @contextmanager
 def freed_when_full(folder):
     """Run the block; if it fails for want of disk space (:data:`NO_SPACE`),
