@@ -2,7 +2,8 @@
 reported as what it is, exit 2), other write errors keep them for a resume,
 and a part changed on disk (bytes flipped keeping its shape, truncated,
 swapped with another part, its checksum lost) is recomputed with one notice
-instead of being used. The checksums are those ``sha256sum -c`` verifies."""
+instead of being used. The checksums are those ``sha256sum -c`` verifies. A
+compile cache on a full disk is named as such in its fallback notice."""
 
 from __future__ import annotations
 
@@ -287,3 +288,17 @@ def test_a_refused_sweep_keeps_the_parts_it_can_resume(write_toml, run_cli, tmp_
     monkeypatch.setattr(checkpoint.io, "atomic", _REAL_ATOMIC)
     code, _, err = run_cli("sweep", path, "--workers", "1")
     assert code == 0 and "(29 computed, 2 chunk(s) resumed)" in err, err
+
+
+def test_a_compile_cache_on_a_full_disk_says_so(tmp_path, monkeypatch, c_compiler):
+    """The linker on a full disk: the notice names the lack of space, not the
+    linker's closing 'ld returned 1 exit status'; the run falls back to the VM."""
+    from susopt.errors import PerformanceWarning
+    from susopt.sim import compile as native
+    monkeypatch.setenv("SUSOPT_CACHE", str(tmp_path / "cache"))
+    stderr = ("/usr/bin/ld: final link failed: No space left on device\n"
+              "collect2: error: ld returned 1 exit status\n")
+    monkeypatch.setattr(native.subprocess, "run", lambda *a, **k: subprocess.CompletedProcess(a, 1, "", stderr))
+    with pytest.warns(PerformanceWarning, match="final link failed: No space left on device$"):
+        assert native.shared_library("f", "double f(double x) { return x; }") is None
+    assert not list((tmp_path / "cache").rglob("*.tmp"))

@@ -137,7 +137,9 @@ def _build(cc: str, cflags: tuple[str, ...], name: str, source: str, library: Pa
         path.write_text(source)
         result = subprocess.run([cc, *cflags, str(path), "-o", str(partial), "-lm"], capture_output=True, text=True)
     if result.returncode != 0:
-        lines = [l for l in result.stderr.strip().splitlines() if "error" in l] or result.stderr.strip().splitlines()
+        text = result.stderr.strip().splitlines()
+        full = [l for l in text if os.strerror(errno.ENOSPC) in l]  # a full disk: say so, not "ld returned 1"
+        lines = full or [l for l in text if "error" in l] or text
         warnings.warn(f"compiling {name} failed; using CasADi's virtual machine: {lines[-1] if lines else ''}",
                       PerformanceWarning, stacklevel=3)
         partial.unlink(missing_ok=True)
