@@ -152,10 +152,7 @@ def _parse(source: inherit.Source) -> Config:
         if "forcing" in data:
             raise top.error("forcing", f"the {model.kind} model takes [road], not [forcing]")
         excitation = read_excitation(TOP.key("road").read(top), ROAD_SCHEMAS)
-    if excitation.kind != "none" and excitation.onset >= t_end:  # never seen: a silent zero response
-        table = "forcing" if model.kind == "sdof" else "road"
-        raise ConfigError(path, f"{table}.start", f"the excitation starts at {excitation.onset:g} s, "
-                          f"not before the end of the simulation (t_end = {t_end:g} s)")
+    check_horizon(path, excitation, t_end, f"{'forcing' if model.kind == 'sdof' else 'road'}.start")
 
     check_step(path, model, params, excitation, dt, method)
     top.finish(JOB_SECTIONS)  # job tables absent from this file are still valid names
@@ -164,6 +161,14 @@ def _parse(source: inherit.Source) -> Config:
         if not isinstance(value, dict):
             raise top.error(key, f"must be a table, got {type(value).__name__}")
     return Config(path, name, model, params, excitation, t_end, dt, method, band, tables=tables, source=source)
+
+
+def check_horizon(path, excitation, t_end: float, key: str) -> None:
+    """Refuse an excitation that begins at or after ``t_end``: it would never be
+    seen (an all-zero response reported as a result)."""
+    if excitation.kind != "none" and excitation.onset >= t_end:
+        raise ConfigError(path, key, f"the excitation starts at {excitation.onset:g} s, "
+                          f"not before the end of the simulation (t_end = {t_end:g} s)")
 
 
 def check_step(path, model: Model, params, excitation, dt: float, method: str, key: str = "simulation.dt"):

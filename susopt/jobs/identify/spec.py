@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ...config import inherit
+from ...config import budget, inherit
 from ...config.model import param_key
 from ...config.schema import SCHEMAS, Derived, Key, Table, nonnegative, positive, register
 from ...errors import hint
@@ -191,8 +191,20 @@ def parse(data: dict, path: Path, base: Path) -> IdentifyConfig:
         vt.finish()
     ident.finish()
     top.finish()
+    _check_time(ident, system, record, validation, variables, options)
     return IdentifyConfig(path, name, system, params, inputs, outputs, variables, record, validation,
                           options, covariance)
+
+
+def _check_time(ident: Table, system: System, record: Record, validation, variables, options) -> None:
+    """Refuse an identification estimated beyond the time or memory budget
+    (:func:`susopt.config.budget.identify`), naming ``max_iterations``."""
+    import casadi as ca
+    ops = ca.Function("rhs", [system.x, system.d, system.r, system.p], [system.rhs]).n_instructions()
+    samples = len(record.t) + (len(validation.t) if validation is not None else 0)
+    work = budget.identify(ops, system.x.numel(), samples, len(variables), options["starts"], options["max_iterations"])
+    budget.check(work, ident.file, ident.key("max_iterations"),
+                 "use fewer starts or iterations, or a shorter window of the record")
 
 
 def _model(model: Table) -> tuple[str, System, dict[str, float]]:

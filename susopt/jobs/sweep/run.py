@@ -14,8 +14,10 @@ to record, upper limits on them and the scenarios. :func:`sweep`
    is stored; the values are those of the ``susopt.metrics.registry`` definitions);
 3. with a ``checkpoint`` folder (the CLI uses ``OUT/.sweep-parts/``) saves
    every chunk of ``chunk`` designs there as soon as it is done, beside a
-   manifest holding a hash of the config: a rerun after Ctrl-C or kill skips
-   the finished chunks, a changed config discards them (with a notice);
+   manifest holding a hash of the config, each part with its SHA-256
+   (:mod:`susopt.jobs.sweep.checkpoint`): a rerun after Ctrl-C or kill skips
+   the finished chunks, a changed config discards them and a damaged part is
+   recomputed (with a notice); on a full disk the parts are removed;
 4. runs the chunks locally (``workers`` threads) or on a Dask distributed
    cluster (``scheduler`` address), with the same values either way;
 5. with road variables (operating conditions), compares the designs
@@ -39,14 +41,14 @@ import time
 import numpy as np
 
 from ...analysis.sampling import sobol_indices
-from ...config import load
+from ...config import budget, load
 from ...errors import ConfigError
 from ...metrics import registry as _metrics
 from ...models import elements
 from . import conditions, yield_study
-from .checkpoint import Checkpoint, config_hash
+from .checkpoint import Checkpoint, config_hash, freed_when_full
 from .conditions import aggregate
-from .distributed import dask_available, run_dask
+from .distributed import check_reachable, dask_available, run_dask
 from .evaluate import Sweep
 from .result import SweepResult
 from .spec import LIFT_OFF, ROAD, TABLE_EXCESS, SweepSpec, YieldSpec, is_stationary, road_unit, section
@@ -138,6 +140,9 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
         return yield_study.run(config, spec)
     if scheduler and not dask_available():
         raise ModuleNotFoundError("--scheduler needs dask.distributed", name="distributed")
+    if scheduler:
+        check_reachable(scheduler)
+    workers = budget.workers(workers)
     if scheduler and not config.path.is_file():
         raise ConfigError(config.path, "", "a Dask scheduler needs the config as a TOML file (the workers load its text)")
     plan, digest, cases = spec.plan, config_hash(config, spec), spec.cases(config)
@@ -145,8 +150,25 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
     n_chunks = -(-points // spec.chunk)
     bounds = [(i * spec.chunk, min(points, (i + 1) * spec.chunk)) for i in range(n_chunks)]
     values = np.empty((n_cases, points, n_metrics))  # part k = s · n_chunks + i: chunk i of scenario s
-    store = Checkpoint(checkpoint, digest, n_cases * n_chunks, points) if checkpoint is not None else None
-    todo = [[] for _ in cases]
+    evaluators, kernel = [], None
+    for _, case in cases:
+        evaluators.append(Sweep(case, threads=workers, spec=spec, kernel=kernel))
+        kernel = evaluators[-1].kernel
+    with freed_when_full(checkpoint):
+        store = Checkpoint(checkpoint, digest, n_cases * n_chunks, points) if checkpoint is not None else None
+        todo = _resume(store, values, bounds)
+        computed, elapsed = _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress)
+    resumed = n_cases * n_chunks - sum(map(len, todo))
+    return _result(config, spec, values, evaluators, digest, (computed, resumed, elapsed),
+                   kernel.threads if kernel and not scheduler else None, scheduler, kernel.lanes if kernel else None)
+
+
+def _resume(store, values: np.ndarray, bounds) -> list[list[int]]:
+    """Copy the usable finished chunks of ``store`` into ``values`` (scenarios ×
+    designs × metrics); the chunks left to compute, per scenario. Parts that
+    fail their checksum or shape are recomputed, with one notice."""
+    n_cases, n_chunks, n_metrics = values.shape[0], len(bounds), values.shape[2]
+    todo = [[] for _ in range(n_cases)]
     for s in range(n_cases):
         for i, (lo, hi) in enumerate(bounds):
             part = store.done(s * n_chunks + i, hi - lo, n_metrics) if store else None
@@ -154,14 +176,20 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
                 todo[s].append(i)
             else:
                 values[s, lo:hi] = part
-    evaluators, kernel = [], None
-    for _, case in cases:
-        evaluators.append(Sweep(case, threads=workers, spec=spec, kernel=kernel))
-        kernel = evaluators[-1].kernel
-    size = [hi - lo for lo, hi in bounds]
-    computed = sum(size[i] for chunks in todo for i in chunks)
+    if store:
+        store.warn_bad()
+    return todo
+
+
+def _compute(config, evaluators, store, values, bounds, todo, scheduler, digest, progress) -> tuple[int, float]:
+    """Evaluate the chunks ``todo`` of every scenario into ``values``, each saved
+    to ``store`` as it is done (locally, or on the Dask ``scheduler``); the
+    designs computed and the seconds it took. A KeyboardInterrupt is re-raised
+    saying what the checkpoint keeps."""
+    n_chunks, plan = len(bounds), evaluators[0].spec.plan
+    computed = sum(bounds[i][1] - bounds[i][0] for chunks in todo for i in chunks)
     try:
-        total, done = n_cases * points, [n_cases * points - computed]
+        total, done = values.shape[0] * plan.size, [values.shape[0] * plan.size - computed]
         if progress:
             progress(done[0], total)
         t0 = time.perf_counter()
@@ -180,16 +208,13 @@ def sweep(config, workers: int | None = None, scheduler: str | None = None, chec
             else:
                 for i, chunk_values in evaluator.stream((i, plan.rows(*bounds[i])) for i in todo[s]):
                     write(i, chunk_values)
-        elapsed = time.perf_counter() - t0
+        return computed, time.perf_counter() - t0
     except KeyboardInterrupt:
         if store:
             kept = len(list(store.folder.glob("part_*.npy")))
-            raise KeyboardInterrupt(f"{kept} of {n_cases * n_chunks} chunks are kept in {store.folder}; "
+            raise KeyboardInterrupt(f"{kept} of {values.shape[0] * n_chunks} chunks are kept in {store.folder}; "
                                     "rerun the same command to resume") from None
         raise
-    resumed = n_cases * n_chunks - sum(map(len, todo))
-    return _result(config, spec, values, evaluators, digest, (computed, resumed, elapsed),
-                   kernel.threads if kernel and not scheduler else None, scheduler, kernel.lanes if kernel else None)
 
 
 def _result(config, spec: SweepSpec, values, evaluators, digest, counts, workers, scheduler, lanes) -> SweepResult:

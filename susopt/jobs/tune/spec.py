@@ -11,9 +11,10 @@ import numpy as np
 
 from ...config import scenarios as _scenarios
 from ...config.excitation import ROAD_SCHEMAS
+from ...config.model import flatten, param_problem, unknown_parameter
 from ...config.schema import SCHEMAS, Key, Table, interval, join_dotted, register
 from ...errors import hint
-from . import nlp as _nlp, robust_spec as _robust
+from . import limits, nlp as _nlp, robust_spec as _robust
 
 AGGREGATES = ("worst", "mean")
 """``[tune] aggregate``: minimise the largest scenario objective, or their weighted mean."""
@@ -125,6 +126,9 @@ def parse(table, config) -> Spec:
     starts, samples = _search(table, config)
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
     table.finish()
+    limits.check_stationary_box(table, config, variables, [*objective, *constraints])
+    limits.check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
+                       controller_variables)
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
                 evaluations, scenarios, aggregate, robust)
 
@@ -200,13 +204,17 @@ def _variables(table, config) -> tuple[dict, str | None, dict]:
             variables[name] = _road_variable(sub, config, name)
             continue
         if name not in model.param_names:
-            raise sub.error(name, f"unknown {model.kind} parameter{hint(name, model.param_names)}")
-        variables[name] = _bounds(sub, name, model.param(name).check)
+            value = sub.data[name]  # static.spring_compression = [...] arrives as {"static": {...}}
+            full = next(iter(flatten({name: value}))) if isinstance(value, dict) and value else name
+            raise sub.error(full, unknown_parameter(model, full))
+        param = model.param(name)
+        variables[name] = _bounds(sub, name, lambda v, q=param: param_problem(q, v))
     controller, extra, controller_variables = control_tuning.parse_variables(sub, config)
     if not variables and not extra:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
     model_variables = {k: v for k, v in variables.items() if k in model.param_names}
     _check_disturbance(sub, config, model_variables)
+    limits.check_plausible(sub, config, model_variables)
     _check_box(sub, config, model_variables)
     variables.update(extra)
     return variables, controller, controller_variables
@@ -233,8 +241,9 @@ def _tune_scenarios(table, config, variables, metric_key) -> tuple:
     scenarios = _scenarios.parse(table, config, fixed=variables, limit=limit, most=MAX_SCENARIOS)
     box = {k: v for k, v in variables.items() if k in config.model.param_names}
     for case in scenarios:
-        _check_box(Table(table.data.get("variables", {}), table.file, table.key("variables")), case.config,
-                   box, f" in scenario {case.name!r}")
+        vtable = Table(table.data.get("variables", {}), table.file, table.key("variables"))
+        limits.check_plausible(vtable, case.config, box, f" in scenario {case.name!r}")
+        _check_box(vtable, case.config, box, f" in scenario {case.name!r}")
     if scenarios and not sum(case.weight for case in scenarios) > 0:
         raise table.error("scenarios", "the scenario weights must not all be 0")
     return scenarios
@@ -295,8 +304,9 @@ def _stationary_problem(config, name: str) -> str | None:
                 f"(the road is {config.excitation.kind!r})")
     from ...analysis import stationary
     try:
-        if name not in stationary.available(config.model, config.params):
-            return f"{name} is not defined for the {config.model.kind} model (no output of its role)"
+        why = stationary.unavailable(config.model, config.excitation, config.params, name)
+        if why:
+            return why
         stationary.variance_function(config.model, config.excitation, [name])
     except stationary.StationaryError as exc:
         return str(exc)
