@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
+from . import budget
 
 KEY = "extends"
 """The top-level key that names the base config."""
@@ -127,23 +128,49 @@ def read(source, folder: Path | None = None) -> Source:
     ``<dict>`` in ``folder``, default the working directory) with the configs it
     extends merged in (see the module doc). Raises :class:`ConfigError`."""
     if isinstance(source, dict):
+        check_depth(source, Path("<dict>"))
         return _expand(dict(source), Path("<dict>"), Path.cwd() if folder is None else folder, ())
     path = Path(source)
     return _expand(read_toml(path), path, path.parent, ())
 
 
 def read_toml(path: Path) -> dict:
-    """The tables of one TOML file; a missing or unreadable file, or bad TOML, is a
-    :class:`ConfigError` naming it."""
+    """The tables of one TOML file: at most ``budget.MAX_FILE_BYTES`` bytes and
+    ``budget.MAX_DEPTH`` levels of nesting. A missing, unreadable, too large or
+    too deep file, or bad TOML, is a one-line :class:`ConfigError` naming it."""
     if not path.is_file():
         raise ConfigError(path, "", "no such file" if not path.exists() else "not a file")
     try:
+        size = path.stat().st_size
+        if size > budget.MAX_FILE_BYTES:
+            raise ConfigError(path, "", f"is {size:,} bytes; a config file of at most "
+                              f"{budget.MAX_FILE_BYTES:,} bytes is read")
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, "", f"TOML syntax error: {exc}") from None
+    except RecursionError:
+        raise ConfigError(path, "", _too_deep()) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(path, "", f"cannot read: {exc}") from None
+    check_depth(data, path)
+    return data
+
+
+def _too_deep() -> str:
+    return f"tables or arrays nested more than {budget.MAX_DEPTH} levels deep"
+
+
+def check_depth(data, path) -> None:
+    """Refuse ``data`` nested more than ``budget.MAX_DEPTH`` levels (counted
+    without recursion, so any depth is refused in one line)."""
+    stack = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > budget.MAX_DEPTH:
+            raise ConfigError(path, "", _too_deep())
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
 
 
 def _expand(data: dict, path: Path, folder: Path, seen: tuple[Path, ...]) -> Source:

@@ -184,7 +184,8 @@ class Table:
         for name in self.data:
             if name not in valid:
                 suffix = hint(name, valid, "valid keys") if valid else " (this table takes no keys)"
-                raise self.error(name if len(name) <= 40 else name[:40] + "…", f"unknown key{suffix}")
+                raise self.error(name if len(name) <= 40 else f"{name[:40]}… ({len(name):,} characters)",
+                                 f"unknown key{suffix}")
 
 
 _KIND_TEXT = {
@@ -244,7 +245,7 @@ VALUE_OR_TABLE = {"str|table": "str", "float|table": "float"}
 TABLE_KINDS = ("table", "array", *VALUE_OR_TABLE)
 """Key kinds that are no single value: a sub-table, an array of tables
 (``[[...]]``), a string or a sub-table (``objective``), a number or a
-sub-table (``motion_ratio``). Their schema is the one at :attr:`Key.schema`
+sub-table (``motion_ratio``, a limit or a chance constraint). Their schema is the one at :attr:`Key.schema`
 (default: the parent's path joined with the key's name)."""
 
 

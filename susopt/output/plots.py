@@ -112,3 +112,51 @@ def damper(traj, title: str = ""):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = None, title: str = "",
+               notes: dict | None = None):
+    """One panel per metric: the histogram of its samples for each design
+    (``columns``: design -> metric -> values; one colour per design, the
+    same bins), its limits (``limits``: metric -> upper limit, or an object
+    with ``lower`` and ``upper``, :class:`susopt.metrics.limits.Limit`) as red
+    dotted line; ``units``: metric -> unit for the axis label; ``titles``:
+    design -> legend text (default the design's name); ``notes``: metric ->
+    text after its limit in the legend (a chance constraint's probability).
+    Non-finite samples are left out (their count is in the legend)."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    designs = list(columns)
+    metrics = list(columns[designs[0]])
+    n = len(metrics)
+    ncols = min(n, 3)
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.3 * nrows + 0.6), squeeze=False)
+    for k, metric in enumerate(metrics):
+        ax = axes[k // ncols, k % ncols]
+        data = {d: np.asarray(columns[d][metric], float) for d in designs}
+        finite = np.concatenate([v[np.isfinite(v)] for v in data.values()])
+        edges = np.histogram_bin_edges(finite, bins=50) if finite.size else 10
+        for i, d in enumerate(designs):
+            v = data[d]
+            lost = int(np.sum(~np.isfinite(v)))
+            label = (titles or {}).get(d, d) + (f" ({lost} not finite)" if lost else "")
+            ax.hist(v[np.isfinite(v)], bins=edges, alpha=0.55, color=f"C{i}", label=label)
+        bounds = [limits[metric]] if isinstance(limits.get(metric), (int, float)) else \
+            [b for b in (getattr(limits.get(metric), "lower", None), getattr(limits.get(metric), "upper", None))
+             if b is not None]
+        note = (notes or {}).get(metric, "")
+        for j, bound in enumerate(bounds):
+            ax.axvline(bound, color="tab:red", ls=":", lw=1.6,
+                       label=f"limit {bound:.4g}" + (f" ({note})" if note else "") if j == 0 else None)
+        unit = units.get(metric, "")
+        ax.set_xlabel(f"{pretty(metric)}" + (f" [{unit}]" if unit else ""))
+        ax.set_ylabel("samples")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    for k in range(n, nrows * ncols):
+        axes[k // ncols, k % ncols].set_visible(False)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -27,7 +27,7 @@ otherwise); the harness checks ``test_vectors.csv`` before the first step
 
 from __future__ import annotations
 
-from ...config import load
+from ...config import budget, load
 from ...controllers import MPC, ClosedLoop, section
 from ...errors import ConfigError, hint
 from ...output.names import check_identifier
@@ -59,5 +59,7 @@ def export(config, controller: str | None = None, *, fmu: bool = False):
     if not isinstance(ctrl, MPC):
         raise ConfigError(config.path, f"controllers.{controller}", f"a {ctrl.kind} controller has no C form; "
                           "only mpc controllers export")
+    budget.check(budget.closed_loops(config, [ctrl]), config.path, "simulation.t_end",
+                 "use a shorter t_end (the test vectors need no long run) or a shorter horizon")
     run = ClosedLoop(ctrl, config.simulation(compile=False), config.params).run()
     return Export(ctrl, controller, test_vectors(ctrl, run), run)

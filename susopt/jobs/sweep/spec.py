@@ -27,8 +27,9 @@ from ...analysis.sampling import (
     SobolPlan,
     check_sobol_samples,
 )
-from ...config import budget
+from ...config import budget, uncertainty as _uncertainty
 from ...config.excitation import FIELDS, ROAD_SCHEMAS
+from ...config.model import DERIVED, box_problem, param_problem, replaced, unknown_parameter
 from ...config.scenarios import Scenario, declare as declare_scenarios, parse as parse_scenarios
 from ...config.schema import SCHEMAS, Derived, Key, Table, interval, join_dotted, register
 from ...errors import ConfigError, hint
@@ -36,6 +37,7 @@ from ...kernels.batch import unstable_designs
 from ...kernels.streaming import recorded_outputs
 from ...metrics import limits, registry as _metrics
 from ...metrics.limits import Limit
+from ...models.base import Param
 from ...sim.integrate import LABELS
 
 WORK_BUDGET = 2e12
@@ -59,12 +61,22 @@ SAMPLES = {"lhs": 1000, "sobol": 1024}
 MAX_AXIS = 10 ** 7
 """Most values of one grid axis (the plan's memory and work budgets apply too)."""
 
+MONTE_CARLO = "monte_carlo"
+"""``[sweep] method``: the config's design at the samples of ``[sweep.uncertainty]`` (a yield study)."""
+NOT_MONTE_CARLO = ("variables", "scenarios", "aggregate", "samples", "seed", "best", "sensitivity_step", "chunk")
+"""``[sweep]`` keys of a plan of designs, refused with ``method = "monte_carlo"``."""
+MAX_SCENARIOS = 64
+"""Most scenarios of one sweep (every design is evaluated in each)."""
+
 SWEEP = register(
     "sweep", "`susopt sweep`: a plan of designs of the config, evaluated at once ([Sweeps](sweep.md)).",
     Key("method", "str", "grid", doc="grid: full factorial (the last variable fastest); oat: each variable "
         "through its values, the others at the config's; lhs: Latin hypercube; sobol: Saltelli's A, B, AB_i "
-        "blocks of a scrambled Sobol sequence", choices=METHODS),
-    Key("metrics", "list[str]", Derived("every metric of the model and road but the MTVV (recorded when listed)"),
+        "blocks of a scrambled Sobol sequence; monte_carlo: the config's design at the [sweep.uncertainty] "
+        "samples (a yield study, [Design under uncertainty](uncertainty.md))", choices=(*METHODS, MONTE_CARLO)),
+    Key("uncertainty", "table", None, doc="method = monte_carlo: the parameter spreads sampled"),
+    Key("metrics", "list[str]", Derived("every metric of the model and road but the MTVV and crest factor "
+                                        "(recorded when listed)"),
         doc="metric keys to record ([Metrics](metrics.md)); on an ISO 8608 road also the stationary ones"),
     Key("variables", "table", doc="the swept quantities"),
     Key("constraints", "table", None, doc="limits on metrics: the best design satisfies them (in every scenario)"),
@@ -100,6 +112,8 @@ register("sweep.constraints", "Limits: metric = upper limit, or { min, max }; a 
 register("sweep.constraints.<metric>", "Both sides of a limit, either may be left out.",
          Key("min", "float", None, unit="the metric's", doc="lower limit"),
          Key("max", "float", None, unit="the metric's", doc="upper limit (> 0, above min)"))
+_uncertainty.declare("sweep", "Parameter spreads of a yield study (method = \"monte_carlo\"): the population "
+                     "the config's design is evaluated over.")
 declare_scenarios("sweep", "One design case of the sweep: its parameters and road; its values are the "
                   "SCENARIO.METRIC columns, their aggregate the plain metric columns.")
 
@@ -203,21 +217,21 @@ def parse(table: Table, config) -> SweepSpec:
     """Validate the [sweep] table (:data:`SWEEP`), then the plan against the
     budgets and the integrator's stability at every design."""
     method = SWEEP.key("method").read(table)
+    if method == MONTE_CARLO:
+        return _yield_spec(table, config)
+    if "uncertainty" in table:
+        raise table.error("uncertainty", f"applies to method = \"{MONTE_CARLO}\" (a yield study of the config's "
+                          "design)")
     available = available_metrics(config.model, config.excitation, config.params, every=True)
     metrics = _metric_list(table, config, available_metrics(config.model, config.excitation, config.params), available)
     vtable = _variables_table(table, config)
     ranged = method in ("lhs", "sobol")
     variables = [_variable(vtable.table(name), name, _key(vtable, name, config), ranged) for name in list(vtable.data)]
     vtable.finish()
-    ctable = SWEEP.key("constraints").read(table)
-    constraints = {}
-    for name in list(ctable.data):
-        if name not in available:
-            raise ctable.error(name, f"not a metric of this sweep{hint(name, available, 'available')}")
-        constraints[name] = _limit(ctable, name)
+    constraints = _constraints(table, config, available)
     metrics += [m for m in constraints if m not in metrics]
     if any(is_stationary(m) for m in metrics):
-        _check_stationary(table, config, [m for m in metrics if is_stationary(m)])
+        _check_stationary(table, config, [m for m in metrics if is_stationary(m)], variables, vtable)
     if LIFT_OFF in available and LIFT_OFF not in metrics and not all(map(is_stationary, metrics)):
         metrics.append(LIFT_OFF)
     if TABLE_EXCESS in available and TABLE_EXCESS not in metrics and not all(map(is_stationary, metrics)):
@@ -238,10 +252,65 @@ def parse(table: Table, config) -> SweepSpec:
                      chunk, samples, seed, best, step, constraints, scenarios, aggregate)
     _check_budget(config, spec, table)
     for _, case in spec.cases(config):
+        _check_plausible(case, variables, vtable)
         _check_disturbance(case, [v for v in variables if not v.name.startswith(ROAD)], vtable)
         _check_stability(case, spec, vtable)
         _check_roads(case, spec, vtable)
     return spec
+
+
+@dataclass(frozen=True)
+class YieldSpec:
+    """A validated ``[sweep]`` table with ``method = "monte_carlo"``: the
+    ``metrics`` recorded, the ``constraints`` (metric ->
+    :class:`susopt.metrics.limits.Limit`) every
+    sample must meet to count towards the yield, and the ``uncertainty``
+    (:class:`susopt.config.uncertainty.Uncertainty`)."""
+
+    metrics: list
+    constraints: dict
+    uncertainty: object
+    method: str = MONTE_CARLO
+
+    def as_dict(self) -> dict:
+        return {"method": self.method, "metrics": self.metrics,
+                "constraints": {m: limit.as_json() for m, limit in self.constraints.items()}}
+
+
+def _yield_spec(table: Table, config) -> YieldSpec:
+    """The ``[sweep]`` table of a yield study: metrics, limits and ``[sweep.uncertainty]``."""
+    for key in NOT_MONTE_CARLO:
+        if key in table:
+            raise table.error(key, f"does not apply to method = \"{MONTE_CARLO}\" (the config's design at the "
+                              "[sweep.uncertainty] samples; their count and seed are set there)")
+    available = available_metrics(config.model, config.excitation, config.params, every=True)
+    metrics = _metric_list(table, config, available_metrics(config.model, config.excitation, config.params), available)
+    constraints = _constraints(table, config, available)
+    metrics += [m for m in constraints if m not in metrics]
+    if any(is_stationary(m) for m in metrics):
+        _check_stationary(table, config, [m for m in metrics if is_stationary(m)], [], table)
+    if TABLE_EXCESS in available and TABLE_EXCESS not in metrics and not all(map(is_stationary, metrics)):
+        metrics.append(TABLE_EXCESS)  # samples beyond an element table are warned about
+    uncertainty = _uncertainty.read(table, config)
+    if uncertainty is None:
+        raise table.error("uncertainty", f"method = \"{MONTE_CARLO}\" needs [sweep.uncertainty]: the parameter "
+                          "spreads to sample")
+    table.finish()
+    return YieldSpec(metrics, constraints, uncertainty)
+
+
+def _constraints(table: Table, config, available) -> dict:
+    """``[sweep.constraints]``: metric -> :class:`susopt.metrics.limits.Limit`
+    (a number: an upper limit; or ``{ min, max }``), each an available metric
+    (an unavailable stationary one says why)."""
+    ctable = SWEEP.key("constraints").read(table)
+    constraints = {}
+    for name in list(ctable.data):
+        if name not in available:
+            reason = (_stationary_reason(config, name) or "").removeprefix(f"{name}: ")
+            raise ctable.error(name, reason or f"not a metric of this sweep{hint(name, available, 'available')}")
+        constraints[name] = _limit(ctable, name)
+    return constraints
 
 
 def _limit(ctable: Table, name: str) -> Limit:
@@ -260,10 +329,21 @@ def _metric_list(table: Table, config, default, available) -> list[str]:
         raise table.error("metrics", "must list at least one metric")
     for name in metrics:
         if name not in available:
+            reason = _stationary_reason(config, name)
+            if reason:
+                raise table.error("metrics", reason)
             why = (f"not available for the {config.model.kind} model with a {config.excitation.kind} excitation"
                    if name in _metrics.REGISTRY else "unknown metric")
             raise table.error("metrics", f"{why}: {name!r}{hint(name, available, 'available')}")
     return list(dict.fromkeys(metrics))
+
+
+def _stationary_reason(config, name: str) -> str | None:
+    """Why the stationary metric ``name`` is unavailable on ``config`` (None for other names)."""
+    if not is_stationary(name) or name not in _metrics.REGISTRY:
+        return None
+    from ...analysis import stationary
+    return stationary.unavailable(config.model, config.excitation, config.params, name)
 
 
 def _variables_table(table: Table, config) -> Table:
@@ -273,10 +353,16 @@ def _variables_table(table: Table, config) -> Table:
     vtable.data = join_dotted(vtable.data, model.param_names)  # damper.rebound_scale = [..]
     if not vtable.data:
         raise vtable.error("", "needs at least one variable (a model parameter)")
-    if isinstance(vtable.data.get("road"), dict) and model.kind != "sdof":  # road.speed = {...}: a dotted key
+    keys = set(SCHEMAS["sweep.variables.<variable>"].names)
+
+    def dotted(value):  # road.speed = {...}, static.x = {...}: a table of variable tables
+        return isinstance(value, dict) and value and all(isinstance(w, dict) for w in value.values()) \
+            and not keys & set(value)
+
+    if any(map(dotted, vtable.data.values())):
         flat = {}
         for k, v in vtable.data.items():
-            flat.update({ROAD + r: w for r, w in v.items()} if k == "road" else {k: v})
+            flat.update({f"{k}.{r}": w for r, w in v.items()} if dotted(v) else {k: v})
         vtable = Table(flat, vtable.file, vtable.path)
     return vtable
 
@@ -287,6 +373,8 @@ def _key(vtable: Table, name: str, config):
     if name.startswith(ROAD):
         return _road_key(vtable, name, config)
     if name not in model.param_names:
+        if name.startswith(DERIVED) or replaced(model, name):
+            raise vtable.error(name, unknown_parameter(model, name))
         raise vtable.error(name, f"unknown parameter{hint(name, model.param_names, f'{model.kind} parameters')}"
                            + (f" (road keys are `{ROAD}speed`, ...)" if "." not in name and model.kind != "sdof"
                               else ""))
@@ -307,7 +395,7 @@ def _samples(table: Table, method: str) -> int:
 def _sweep_scenarios(table: Table, config, metrics, variables) -> list[Scenario]:
     """The [[sweep.scenarios]] (:func:`susopt.config.scenarios.parse`), each
     road able to give every metric of the sweep."""
-    scenarios = list(parse_scenarios(table, config, fixed=variables))
+    scenarios = list(parse_scenarios(table, config, fixed=variables, most=MAX_SCENARIOS))
     road_key = "forcing" if config.model.kind == "sdof" else "road"
     for case in scenarios:
         missing = [m for m in metrics if m not in available_metrics(config.model, case.excitation, every=True)]
@@ -357,11 +445,12 @@ def with_road(config, names, values):
 
 def _check_roads(config, spec: SweepSpec, vtable: Table):
     """The road-resolution check of ``susopt.config.load.check_step`` (samples per
-    bump or sine period) at the corners of the road variables' box: the
-    feature time (length / speed, 1 / frequency) is monotonic in each key, so
-    its shortest value is at a corner. The integrator's stability does not
-    depend on the road (checked per design by :func:`_check_stability`)."""
-    from ...config.load import check_step
+    bump or sine period) and the horizon check of ``check_horizon`` (the road
+    starts before t_end) at the corners of the road variables' box: the
+    feature time (length / speed, 1 / frequency) and the onset (``start``) are
+    monotonic in each key, so their extremes are at corners. The integrator's
+    stability does not depend on the road (checked per design by :func:`_check_stability`)."""
+    from ...config.load import check_horizon, check_step
     cols = [i for i, v in enumerate(spec.variables) if v.name.startswith(ROAD)]
     if not cols:
         return
@@ -372,6 +461,7 @@ def _check_roads(config, spec: SweepSpec, vtable: Table):
         case = with_road(config, names, values)
         try:
             check_step(config.path, config.model, config.params, case.excitation, config.dt, config.method)
+            check_horizon(config.path, case.excitation, config.t_end, "road.start")
         except ConfigError as exc:
             at = ", ".join(f"{n} = {x:.6g}" for n, x in zip(names, values))
             raise vtable.error(names[0] if len(names) == 1 else names[-1], f"at {at}: {exc.problem}") from None
@@ -397,11 +487,21 @@ def _variable(t: Table, name: str, param, ranged: bool) -> SampledVariable:
             values = (np.geomspace if spacing == "log" else np.linspace)(low, high, points).tolist()
     t.finish()
     explicit = values is not None and "values" in t
+    check = (lambda v: param_problem(param, v)) if isinstance(param, Param) else param.check
     for value in values if explicit else (low, high):  # a generated axis lies between its checked ends
-        problem = param.check(value) if param.check else None
+        problem = check(value) if check else None
         if problem:
             raise t.error("values" if "values" in t else ("min" if value == low else "max"), problem)
     return SampledVariable(name, float(low), float(high), None if values is None else tuple(map(float, values)))
+
+
+def _check_plausible(config, variables, vtable: Table):
+    """Refuse a plan whose box has an implausible corner (the seat outside the
+    body, a suspension sinking under its weight: :func:`susopt.config.model.box_problem`)."""
+    box = {v.name: (v.low, v.high) for v in variables if not v.name.startswith(ROAD)}
+    found = box_problem(config.model, config.params, box) if box else None
+    if found is not None:
+        raise vtable.error(found[0], found[1])
 
 
 def _check_disturbance(config, variables, vtable):
@@ -418,15 +518,22 @@ def _check_disturbance(config, variables, vtable):
                                    "delay); sweeping it is not supported yet")
 
 
-def _check_stationary(table: Table, config, keys):
+def _check_stationary(table: Table, config, keys, variables, vtable: Table):
     """Refuse stationary metrics the model or road cannot give (a nonlinear
     model, tyre damping with the tyre-load ratio, ...), with the
-    ``susopt.analysis.stationary`` message, by computing them at the config's values."""
+    ``susopt.analysis.stationary`` message, by computing them at the config's
+    values, and those some design of the plan cannot give (a tyre damping
+    variable above 0 with the tyre-load ratio, named)."""
     from ...analysis import stationary
     try:
         stationary.metrics(config.model, config.params, config.excitation, keys)
     except stationary.StationaryError as exc:
         raise table.error("metrics", str(exc)) from None
+    box = {v.name: (v.low, v.high) for v in variables if not v.name.startswith(ROAD)}
+    for key in keys:
+        why = stationary.unavailable(config.model, config.excitation, None, key, box)
+        if why:
+            raise vtable.error(next(n for n in box if n.endswith("tire_damping")), why)
 
 
 def _check_budget(config, spec: SweepSpec, table: Table):
@@ -442,11 +549,32 @@ def _check_budget(config, spec: SweepSpec, table: Table):
             biggest.name, {}) else "values")
     table_bytes = points * (len(spec.columns) + len(spec.variables) + len(spec.scenario_columns)) * 8.0
     work = points * samples * outputs * max(1, len(spec.scenarios))
-    if table_bytes > budget.MEMORY or work > WORK_BUDGET:
+    memory = budget.memory_budget()
+    if table_bytes > memory or work > WORK_BUDGET:
         raise table.error(key, f"the plan has {points:.4g} designs: {budget.gib(table_bytes)} of results and "
                           f"{work:.3g} output samples to compute, beyond the sweep's budgets of "
-                          f"{budget.gib(budget.MEMORY)} and {WORK_BUDGET:.0e} samples (susopt.config.budget.MEMORY, "
-                          "susopt.jobs.sweep.run.WORK_BUDGET); use fewer designs or split the sweep")
+                          f"{budget.gib(memory)} and {WORK_BUDGET:.0e} samples (SUSOPT_MEMORY_BUDGET, "
+                          "susopt.jobs.sweep.spec.WORK_BUDGET); use fewer designs or split the sweep")
+    budget.check(_work(config, spec, points), table.file, table.key(key),
+                 "use fewer designs or scenarios (on a cluster, SUSOPT_TIME_BUDGET raises the limit)")
+
+
+def _work(config, spec: SweepSpec, points: int) -> budget.Work:
+    """Estimated work of the plan: every design (and the sensitivities' 2 d + 1)
+    in every scenario through the vector kernel on every core, or the
+    stationary metrics' Lyapunov solves (:data:`susopt.config.budget.COSTS`)."""
+    designs = (points + 2 * len(spec.variables) + 1) * max(1, len(spec.scenarios))
+    steps = budget.n_steps(config.t_end, config.dt)
+    model = config.model
+    seconds = budget.COSTS.figures
+    if not all(map(is_stationary, spec.metrics)):
+        step = budget.model_step(model, config.method)
+        seconds += (designs * steps * (step.ops + step.out_ops) * budget.COSTS.kernel_op / budget.cores()
+                    + budget.COSTS.kernel_fixed + budget.COSTS.compile_op * (step.ops + step.out_ops)
+                    + budget.road_seconds(model, config.excitation, steps) * max(1, len(spec.scenarios)))
+    if any(map(is_stationary, spec.metrics)):
+        seconds += designs * (model.x.numel() + 4) ** 3 * budget.COSTS.lyapunov_op
+    return budget.Work(seconds, 0.0, f"{designs:,} designs of {steps:,} steps on {budget.cores()} core(s)")
 
 
 def _check_stability(config, spec: SweepSpec, vtable: Table):

@@ -1,5 +1,5 @@
-"""The result of ``susopt tune``: result.json, trajectory.csv (pareto.csv),
-tuned.toml and the figures.
+"""The result of ``susopt tune``: result.json, trajectory.csv (pareto.csv,
+uncertainty.csv), tuned.toml and the figures.
 
 ``tuned.toml`` is the config as loaded (its ``extends`` chain merged) with the
 tuned design applied, runnable as it is (``susopt simulate OUT/tuned.toml``
@@ -22,7 +22,7 @@ from ...config.load import FILE_KEYS
 from ...config.model import AXIS, TABLE_PARAMS
 from ...metrics.registry import LIFT_OFF, wheel_lift_off
 from ...output.results import Result
-from .figures import comparison_figure, elements_figure, pareto_figure
+from .figures import comparison_figure, elements_figure, pareto_figure, uncertainty_figure
 
 
 def _params_table(data: dict) -> dict:
@@ -137,7 +137,9 @@ def _absolute_files(data: dict, folder: Path) -> None:
 class TuneResult(Result):
     """What :func:`tune` returns: the numbers of ``result.json`` as attributes
     (:meth:`as_dict`), the baseline and tuned trajectories, the per-start
-    records and the Pareto front. Nothing is written until :meth:`save`."""
+    records and the Pareto front; under ``[tune.uncertainty]`` the
+    ``uncertainty`` block (the Monte-Carlo check) and its ``samples``
+    (:class:`susopt.analysis.montecarlo.MonteCarlo`). Nothing is written until :meth:`save`."""
 
     status: str
     variables: dict
@@ -155,10 +157,19 @@ class TuneResult(Result):
     tuned_config: dict | None = field(repr=False, default=None)
     """The config's tables with the tuned design applied (:func:`tuned_tables`;
     None for a tune without a config, e.g. of a bare simulation)."""
+    uncertainty: dict | None = None
+    samples: object = field(repr=False, default=None)
 
     @property
     def feasible(self) -> bool:
-        return all(c["satisfied"] for c in self.constraints.values())
+        return all(c["satisfied"] for c in self.constraints.values()) and not self.unmet_chance()
+
+    def unmet_chance(self) -> list[str]:
+        """One line per chance constraint the Monte-Carlo check of the tuned design does not meet."""
+        chance = (self.uncertainty or {}).get("tuned", {}).get("chance_constraints", {})
+        return [f"P({m} <= {c['limit']:g}) = {c['monte_carlo']:.4g} (95 % Wilson interval {c['ci95'][0]:.4g} to "
+                f"{c['ci95'][1]:.4g}) < {c['probability']:g} (tune.constraints.{m})"
+                for m, c in chance.items() if not c["met"]]
 
     def as_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("status", "variables", "baseline", "tuned", "objective",
@@ -170,6 +181,8 @@ class TuneResult(Result):
             out["scenarios"] = self.scenarios
         if LIFT_OFF in self.tuned:
             out["wheel_lift_off"] = {"baseline": wheel_lift_off(self.baseline), "tuned": wheel_lift_off(self.tuned)}
+        if self.uncertainty is not None:
+            out["uncertainty"] = self.uncertainty
         out["units"] = self.units
         return out
 
@@ -207,24 +220,29 @@ class TuneResult(Result):
                 + inherit.dumps(self.tuned_config))
 
     def plot(self) -> dict:
-        """Figures (not saved): ``comparison``, with a front ``pareto``, and
+        """Figures (not saved): ``comparison``, with a front ``pareto``,
         ``elements`` (baseline against tuned element curves) when element
-        parameters were tuned."""
+        parameters were tuned, under ``[tune.uncertainty]`` ``uncertainty``
+        (the Monte-Carlo histograms)."""
         figures = {"comparison": comparison_figure(self)}
         if self.pareto:
             figures["pareto"] = pareto_figure(self)
         if self.element_variables:
             figures["elements"] = elements_figure(self)
+        if self.samples is not None:
+            figures["uncertainty"] = uncertainty_figure(self.samples, self.uncertainty)
         return figures
 
     command = "tune"
 
     def _write(self, folder) -> None:
-        """result.json, trajectory.csv (and pareto.csv), tuned.toml; the
-        figures: comparison.png (pareto.png, elements.png)."""
+        """result.json, trajectory.csv (pareto.csv, uncertainty.csv), tuned.toml;
+        the figures: comparison.png (pareto.png, elements.png, uncertainty.png)."""
         folder.json("result.json", self.as_dict())
         folder.csv("trajectory.csv", self.to_frame())
         if self.pareto:
             folder.csv("pareto.csv", self.pareto_frame())
         if self.tuned_config is not None:
             folder.text("tuned.toml", self.tuned_toml())
+        if self.samples is not None:
+            folder.csv("uncertainty.csv", self.samples.frame())

@@ -11,11 +11,12 @@ import numpy as np
 
 from ...config import scenarios as _scenarios
 from ...config.excitation import ROAD_SCHEMAS
+from ...config.model import flatten, param_problem, unknown_parameter
 from ...config.schema import SCHEMAS, Key, Table, interval, join_dotted, register
 from ...errors import hint
-from ...metrics import limits, registry as _metrics
+from ...metrics import limits as _limits, registry as _metrics
 from ...metrics.limits import Limit
-from . import nlp as _nlp
+from . import limits, nlp as _nlp, robust_spec as _robust
 
 AGGREGATES = ("worst", "mean")
 """``[tune] aggregate``: minimise the largest scenario objective, or their weighted mean."""
@@ -46,7 +47,7 @@ TUNE = register(
         f"a seeded Latin hypercube): at least `starts`, at most {MAX_SAMPLES}, and samples x time steps within "
         "the search budget of 2e8"),
     Key("max_evaluations", "int", 60, doc="controller tuning, derivative-free: closed-loop runs per start",
-        check=interval(2, 100000, "between 2 and 100000")))
+        check=interval(2, 100000, "between 2 and 100000")), *_robust.KEYS)
 register("tune.objective", "Objective terms: metric = weight.",
          entries=Key("<metric>", doc="weight of the metric's term ([Metrics](metrics.md); stationary metrics on "
                      "an ISO 8608 road)", check=_weight))
@@ -59,10 +60,8 @@ register("tune.constraints", "Limits: metric = upper limit, or { min, max }, in 
          entries=Key("<metric>", "float|table", unit="the metric's", doc="upper limit on the metric (> 0), or a table { min = "
                      "lower, max = upper } with either or both; the tuner holds upper limits on maxima, peaks, "
                      "RMS values and times, lower limits on minima and on a single RMS or VDV "
-                     "([Metrics](metrics.md))"))
-register("tune.constraints.<metric>", "Both sides of a limit, either may be left out.",
-         Key("min", "float", None, unit="the metric's", doc="lower limit"),
-         Key("max", "float", None, unit="the metric's", doc="upper limit (> 0, above min)"))
+                     "([Metrics](metrics.md)); or a chance constraint { max = ..., probability = ... } under "
+                     "[tune.uncertainty]"))
 register("tune.pareto", "A Pareto front of the objective against a second metric (epsilon constraints).",
          Key("metric", "str", doc="the second metric (not in the objective)"),
          Key("points", "int", 9, doc="points of the front", check=interval(2, 200, "between 2 and 200")))
@@ -103,6 +102,8 @@ class Spec:
     max_evaluations: int = _default("max_evaluations")
     scenarios: tuple = ()
     aggregate: str = _default("aggregate")
+    robust: _robust.RobustSpec | None = None
+    """The spreads, robust mode and chance constraints (:mod:`susopt.jobs.tune.robust_spec`), or None."""
 
 
 def section(config) -> Spec:
@@ -118,14 +119,18 @@ def parse(table, config) -> Spec:
     aggregate = TUNE.key("aggregate").read(table)
     scenarios = _tune_scenarios(table, config, variables, metric_key)
     _check_combinations(table, variables, objective, scenarios, controller)
+    robust = _robust.parse(table, config, variables)
     ctable = TUNE.key("constraints").read(table)
     constraints = {name: _read_limit(ctable, name, metric_key, config.model) for name in ctable.data}
     pareto = _pareto(table, objective, scenarios, metric_key)
     starts, samples = _search(table, config)
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
     table.finish()
+    limits.check_stationary_box(table, config, variables, [*objective, *constraints])
+    limits.check_time(table, config, variables, scenarios, starts, samples, pareto, controller, evaluations,
+                       controller_variables)
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
-                evaluations, scenarios, aggregate)
+                evaluations, scenarios, aggregate, robust)
 
 
 def _metric_checker(table, config):
@@ -178,9 +183,12 @@ def _read_limit(ctable, name: str, metric_key, model) -> Limit:
     a number (upper limit) or ``{ min, max }``, on a side the tuner holds
     exactly (:func:`susopt.jobs.tune.nlp.limit_problem`)."""
     metric_key(ctable, name, name)
+    if isinstance(ctable.data.get(name), dict) and "probability" in ctable.data[name]:
+        raise ctable.error(name, "a chance constraint { max, probability } belongs in [tune.constraints] "
+                           "(with [tune.uncertainty]); give a limit without probability here")
     ctable.used.add(name)
     try:
-        limit = limits.parse(ctable.data[name])
+        limit = _limits.parse(ctable.data[name])
     except ValueError as exc:
         raise ctable.error(name, str(exc)) from None
     problem = _nlp.limit_problem(model, name, limit) if name in _metrics.REGISTRY else None
@@ -215,13 +223,17 @@ def _variables(table, config) -> tuple[dict, str | None, dict]:
             variables[name] = _road_variable(sub, config, name)
             continue
         if name not in model.param_names:
-            raise sub.error(name, f"unknown {model.kind} parameter{hint(name, model.param_names)}")
-        variables[name] = _bounds(sub, name, model.param(name).check)
+            value = sub.data[name]  # static.spring_compression = [...] arrives as {"static": {...}}
+            full = next(iter(flatten({name: value}))) if isinstance(value, dict) and value else name
+            raise sub.error(full, unknown_parameter(model, full))
+        param = model.param(name)
+        variables[name] = _bounds(sub, name, lambda v, q=param: param_problem(q, v))
     controller, extra, controller_variables = control_tuning.parse_variables(sub, config)
     if not variables and not extra:
         raise table.error("variables", "needs at least one parameter = [lower, upper]")
     model_variables = {k: v for k, v in variables.items() if k in model.param_names}
     _check_disturbance(sub, config, model_variables)
+    limits.check_plausible(sub, config, model_variables)
     _check_box(sub, config, model_variables)
     variables.update(extra)
     return variables, controller, controller_variables
@@ -248,8 +260,9 @@ def _tune_scenarios(table, config, variables, metric_key) -> tuple:
     scenarios = _scenarios.parse(table, config, fixed=variables, limit=limit, most=MAX_SCENARIOS)
     box = {k: v for k, v in variables.items() if k in config.model.param_names}
     for case in scenarios:
-        _check_box(Table(table.data.get("variables", {}), table.file, table.key("variables")), case.config,
-                   box, f" in scenario {case.name!r}")
+        vtable = Table(table.data.get("variables", {}), table.file, table.key("variables"))
+        limits.check_plausible(vtable, case.config, box, f" in scenario {case.name!r}")
+        _check_box(vtable, case.config, box, f" in scenario {case.name!r}")
     if scenarios and not sum(case.weight for case in scenarios) > 0:
         raise table.error("scenarios", "the scenario weights must not all be 0")
     return scenarios
@@ -311,8 +324,9 @@ def _stationary_problem(config, name: str) -> str | None:
                 f"(the road is {config.excitation.kind!r})")
     from ...analysis import stationary
     try:
-        if name not in stationary.available(config.model, config.params):
-            return f"{name} is not defined for the {config.model.kind} model (no output of its role)"
+        why = stationary.unavailable(config.model, config.excitation, config.params, name)
+        if why:
+            return why
         stationary.variance_function(config.model, config.excitation, [name])
     except stationary.StationaryError as exc:
         return str(exc)
