@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -328,7 +329,8 @@ def test_half_hour_jobs_are_refused_before_any_work(case, monkeypatch, write_tom
             "validate": qc.replace("t_end = 5.0 ", "t_end = 1000.0 "),  # the 2.4 GB
             "sweep": qc.split("[tune]")[0] + '[sweep]\nmethod = "lhs"\nsamples = 5000000\n[sweep.variables]\n'
                                             "damping = { min = 300.0, max = 6000.0 }\n",
-            "tune": qc.replace("[tune.variables]", "starts = 50\nsamples = 200\n[tune.variables]")
+            "tune": re.sub(r"(?m)^samples = .*\n", "", qc).replace("[tune.variables]",
+                                                                    "starts = 50\nsamples = 200\n[tune.variables]")
                       .replace("t_end = 5.0 ", "t_end = 100.0 "),
             "control": (CONFIGS / "control_quarter_car.toml").read_text().replace("t_end = 4.0 ", "t_end = 1900.0 "),
         }[case]

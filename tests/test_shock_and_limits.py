@@ -316,3 +316,27 @@ def test_lift_off_flag_time_and_minimum_agree_in_every_command(write_toml):
     assert tuned.tuned["tire_lift_off_time"] > 0
     assert control.summary()["wheel_lift_off"] == {"passive": True}
     assert control.summary()["controllers"]["passive"]["tire_lift_off_time"] == sim.metrics["tire_lift_off_time"]
+
+
+def test_a_yield_study_counts_a_lower_limit(write_toml, tmp_path):
+    """method = "monte_carlo" with min_tire_load_ratio = { min = 0.3 }: the yield is the fraction of
+    samples at or above the lower limit (and within the upper one), as sweep.json says."""
+    text = QC.format(k=25000.0, h=0.05).replace("length = 1.0", "length = 2.0") + """
+[sweep]
+method = "monte_carlo"
+metrics = ["min_tire_load_ratio", "max_suspension_travel"]
+[sweep.constraints]
+min_tire_load_ratio = { min = 0.3 }
+max_suspension_travel = 0.08
+[sweep.uncertainty]
+damping = { std = 200.0 }
+samples = 200
+seed = 4
+"""
+    result = susopt.sweep(write_toml(text))
+    out = result.save(tmp_path / "yield_out")
+    frame = result.to_frame()
+    ok = ((frame["min_tire_load_ratio"] >= 0.3) & (frame["max_suspension_travel"] <= 0.08)).to_numpy()
+    data = json.loads((out / "sweep.json").read_text())
+    assert data["yield"] == ok.mean() and 0 < ok.mean() < 1
+    assert data["constraints"]["min_tire_load_ratio"] == {"min": 0.3}
