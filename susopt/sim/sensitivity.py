@@ -16,8 +16,9 @@ does this in ~0.13 s per Hessian on the virtual machine; for a handful of
 design variables the forward *second-order sensitivity* recursion is far
 cheaper and compiles to C once (disk cached, :func:`susopt.sim.compile.compiled`).
 
-With the parameters p = p0 + D z (D: n_p × n_z) and the state carried with
-its first and second derivatives, x(z + ε) = x + S ε + ½ T (ε ⊗ ε) + O(ε³), one
+With the parameters p = p0 + D z (D: n_p × n_z; derived parameters such as
+the static equilibrium expanded to second order once, :func:`parameter_taylor`)
+and the state carried with its first and second derivatives, x(z + ε) = x + S ε + ½ T (ε ⊗ ε) + O(ε³), one
 RK4 step maps (x, S, T) to the first- and second-order Taylor coefficients of
 x_next(ε) = step(x(z + ε), p(z + ε)) at ε = 0. The step's coefficients come
 from CasADi AD on the SX step (``jacobian`` of ``jacobian``), so the
@@ -39,6 +40,11 @@ from ..models.base import Model
 from .integrate import interpolated_step, step_function, substepped
 
 
+CSE = {"cse": True}
+"""Common subexpressions of the Taylor coefficients merged (CasADi's ``cse``):
+about half the instructions of a second-order step, the same numbers."""
+
+
 def _taylor(expr: ca.SX, eps: ca.SX):
     """Value, Jacobian (n × n_z) and Hessian rows (n × n_z², row-major in
     (a, b)) of ``expr`` with respect to ``eps`` at eps = 0."""
@@ -50,13 +56,24 @@ def _taylor(expr: ca.SX, eps: ca.SX):
     return [ca.substitute(e, eps, zero) for e in (expr, jac, hess)]
 
 
+def parameter_taylor(model: Model, n_z: int) -> ca.Function:
+    """``(p, D) -> (pc, Pj, Ph)``: the full parameter vector p(ε) =
+    complete(p + D ε) (derived parameters, e.g. the static equilibrium, follow
+    the design) to second order at ε = 0: value, Jacobian (n_p × n_z) and
+    Hessian rows (n_p × n_z²). Computed once per rollout, not per step."""
+    p, D, eps = ca.SX.sym("p", model.p.numel()), ca.SX.sym("D", model.p.numel(), n_z), ca.SX.sym("eps", n_z)
+    return ca.Function("parameter_taylor", [p, D], _taylor(model.complete(p + ca.mtimes(D, eps)), eps),
+                       ["p", "D"], ["pc", "Pj", "Ph"])
+
+
 def sensitivity_step(model: Model, n_z: int, outputs: list[int], method: str = "rk4", road: bool = False):
-    """Functions ``step(s, u, w, p, D, h) -> s_next`` on the augmented state
-    s = [x; vec(S); vec(T)] and ``out(s, u, w_grid, p, D) -> [y; vec(Jy);
-    vec(Hy)]`` for the output rows ``outputs``. ``road``: the disturbance
-    moves with z too, linearly (w + R ε, a road height): both take R (the
-    step's 3 n_w × n_z, the grid's n_w × n_z) after D."""
-    nx, nz, nw = model.x.numel(), n_z, model.w.numel()
+    """Functions ``step(s, u, w, pc, Pj, Ph, h) -> s_next`` on the augmented
+    state s = [x; vec(S); vec(T)] and ``out(s, u, w_grid, pc, Pj, Ph) -> [y;
+    vec(Jy); vec(Hy)]`` for the output rows ``outputs``, the parameters
+    expanded as p(ε) = pc + Pj ε + ½ Ph (ε ⊗ ε) (:func:`parameter_taylor`).
+    ``road``: the disturbance moves with z too, linearly (w + R ε, a road
+    height): both take R (the step's 3 n_w × n_z, the grid's n_w × n_z) after Ph."""
+    nx, nz, nw, npar = model.x.numel(), n_z, model.w.numel(), model.p.numel()
     step = step_function(model, method)
     x = ca.SX.sym("x", nx)
     S = ca.SX.sym("S", nx, nz)
@@ -64,25 +81,25 @@ def sensitivity_step(model: Model, n_z: int, outputs: list[int], method: str = "
     u = ca.SX.sym("u", model.u.numel())
     w = ca.SX.sym("w", 3 * nw)
     wg = ca.SX.sym("wg", nw)
-    p = ca.SX.sym("p", model.p.numel())
-    D = ca.SX.sym("D", model.p.numel(), nz)
+    pc, Pj, Ph = ca.SX.sym("pc", npar), ca.SX.sym("Pj", npar, nz), ca.SX.sym("Ph", npar, nz * nz)
     R, Rg = ca.SX.sym("R", 3 * nw, nz), ca.SX.sym("Rg", nw, nz)
     h = ca.SX.sym("h")
     eps = ca.SX.sym("eps", nz)
     quad = ca.kron(eps, eps)  # entry a·n_z + b = ε_a ε_b; T is symmetric in (a, b)
     x_eps = x + ca.mtimes(S, eps) + 0.5 * ca.mtimes(T, quad)
-    p_eps = model.complete(p + ca.mtimes(D, eps))  # derived parameters (static equilibrium) follow p
+    p_eps = pc + ca.mtimes(Pj, eps) + 0.5 * ca.mtimes(Ph, quad)
     w_eps, wg_eps = (w + ca.mtimes(R, eps), wg + ca.mtimes(Rg, eps)) if road else (w, wg)
     nxt = _taylor(step(x_eps, u, w_eps, p_eps, h), eps)
     state = ca.vertcat(x, ca.vec(S), ca.vec(T))
-    extra, names = ([R], ["R"]) if road else ([], [])
-    fstep = ca.Function("sens_step", [state, u, w, p, D, *extra, h], [ca.vertcat(*[ca.vec(e) for e in nxt])],
-                        ["s", "u", "w", "p", "D", *names, "h"], ["s_next"])
+    params, names = [pc, Pj, Ph], ["pc", "Pj", "Ph"]
+    extra, extra_names = ([R], ["R"]) if road else ([], [])
+    fstep = ca.Function("sens_step", [state, u, w, *params, *extra, h], [ca.vertcat(*[ca.vec(e) for e in nxt])],
+                        ["s", "u", "w", *names, *extra_names, "h"], ["s_next"], CSE)
     y = model.h(x_eps, u, wg_eps, p_eps)[outputs]
     out = _taylor(y, eps)
     extra = [Rg] if road else []
-    fout = ca.Function("sens_out", [state, u, wg, p, D, *extra], [ca.vertcat(*[ca.vec(e) for e in out])],
-                       ["s", "u", "w", "p", "D", *names], ["y"])
+    fout = ca.Function("sens_out", [state, u, wg, *params, *extra], [ca.vertcat(*[ca.vec(e) for e in out])],
+                       ["s", "u", "w", *names, *extra_names], ["y"], CSE)
     return fstep, fout
 
 
@@ -97,7 +114,8 @@ def sensitivity_rollout(model: Model, n_steps: int, n_z: int, outputs: list[int]
     d²y_i/(dz_a dz_b). The initial state does not depend on z. ``road``: two
     more inputs after h, the road directions RW (3 n_w × n_z N, step k's
     dW/dz in columns k n_z .. k n_z + n_z − 1) and RG (n_w × n_z (N+1), the
-    same on the grid), for a disturbance linear in z.
+    same on the grid), for a disturbance linear in z. The derived parameters
+    and their derivatives (:func:`parameter_taylor`) are computed once.
     """
     n, nz, no = int(n_steps), n_z, len(outputs)
     nx, nu, nw, npar = model.x.numel(), model.u.numel(), model.w.numel(), model.p.numel()
@@ -107,12 +125,13 @@ def sensitivity_rollout(model: Model, n_steps: int, n_z: int, outputs: list[int]
     U, W = ca.MX.sym("U", nu, n), ca.MX.sym("W", 3 * nw, n)
     RW, RG = ca.MX.sym("RW", 3 * nw, nz * n), ca.MX.sym("RG", nw, nz * (n + 1))
     s0 = ca.vertcat(x0, ca.MX.zeros(nx * nz + nx * nz * nz))
-    S = fstep.mapaccum("sens_steps", n)(s0, U, W, ca.repmat(p, 1, n), ca.repmat(D, 1, n),
+    taylor = parameter_taylor(model, nz)(p, D)
+    S = fstep.mapaccum("sens_steps", n)(s0, U, W, *(ca.repmat(e, 1, n) for e in taylor),
                                          *([RW] if road else []), ca.repmat(h, 1, n))
     S = ca.horzcat(s0, S)
     U_grid = ca.horzcat(U, U[:, n - 1]) if nu else ca.MX(0, n + 1)
     W_grid = ca.horzcat(W[:nw, :], W[2 * nw:, n - 1])
-    out = fout.map(n + 1)(S, U_grid, W_grid, ca.repmat(p, 1, n + 1), ca.repmat(D, 1, n + 1),
+    out = fout.map(n + 1)(S, U_grid, W_grid, *(ca.repmat(e, 1, n + 1) for e in taylor),
                           *([RG] if road else []))
     Y, JY, HY = out[:no, :], out[no:no + no * nz, :], out[no + no * nz:, :]
     extra, names = ([RW, RG], ["RW", "RG"]) if road else ([], [])
