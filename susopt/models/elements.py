@@ -43,11 +43,34 @@ from .base import Param
 
 LINEAR_KEY = {"spring": "spring_stiffness", "damper": "damping"}
 """The linear parameter each element replaces (with the axle prefix on half and full cars)."""
+DAMPER_VELOCITY = 0.1
+"""Rounding scale (m/s) of an asymmetric damper's kinks in a smoothed model
+(:data:`SMOOTHING`): its knee velocity, if smaller."""
 
 
-def ramp(r):
-    """max(r, 0) as (r + |r|)/2: exact, with derivative 1/2 at r = 0 in CasADi."""
-    return 0.5 * (r + ca.fabs(r))
+SMOOTHING = "smoothing"
+"""The kink-rounding parameter σ (dimensionless, >= 0) of a *smoothed* model
+(``susopt.models.suspension.build(..., smoothing=True)``, the tuner's NLP):
+with it in the parameter dict ``P`` every |r| of the elements below is
+:func:`kink_abs`'s rounding over w = σ × the kink's own scale; σ = 0 is the
+exact element. A model built without it (every model a config gives) has
+exact kinks, the same expressions as without this hook."""
+
+
+def kink_abs(r, P=None, scale=1.0):
+    """|r| (CasADi); in a smoothed model (``P`` holds :data:`SMOOTHING` = σ)
+    sqrt(r² + w²) with w = σ · ``scale`` (in the unit of r): smooth, within w
+    of |r| (at r = 0) and w²/(2|r|) away from the kink, |r| again as σ → 0."""
+    if P is None or SMOOTHING not in P:
+        return ca.fabs(r)
+    w = P[SMOOTHING] * scale
+    return ca.sqrt(r * r + w * w)
+
+
+def ramp(r, P=None, scale=1.0):
+    """max(r, 0) as (r + |r|)/2: exact, with derivative 1/2 at r = 0 in CasADi
+    (rounded in a smoothed model, :func:`kink_abs`)."""
+    return 0.5 * (r + kink_abs(r, P, scale))
 
 
 @dataclass(frozen=True)
@@ -66,11 +89,17 @@ class Curve:
     def slopes(self) -> np.ndarray:
         return np.diff(self.y) / np.diff(self.x)
 
-    def expression(self, q, shift=0.0, absolute=None):
+    def kink_scale(self, k: int) -> float:
+        """Length (unit of x) of the shorter table segment at point k: the
+        rounding scale of its kink in a smoothed model."""
+        return float(np.diff(self.x)[max(k - 1, 0):k + 1].min())
+
+    def expression(self, q, shift=0.0, absolute=None, P=None):
         """f(q − shift) as a CasADi expression: the ramp basis of the module
         docstring regrouped as α + β r + Σₖ γₖ |r − xₖ| (r = q − shift; four
         operations per kink). ``absolute`` may map a kink xₖ to a ready
-        |r − xₖ| expression (shared between curves)."""
+        |r − xₖ| expression (shared between curves); ``P``: the parameters
+        (a smoothed model's round each |r − xₖ| over σ × :meth:`kink_scale`)."""
         x, y, s = self.x, self.y, self.slopes
         kinks = list(range(0 if self.floor else 1, len(x) - 1))
         jumps = {k: (s[k] - (s[k - 1] if k > 0 else 0.0)) for k in kinks}
@@ -84,7 +113,7 @@ class Curve:
         out = alpha + beta * r if (alpha or beta) else ca.SX(0)
         for k in kinks:
             term = (absolute or {}).get(float(x[k]))
-            term = ca.fabs(r - x[k]) if term is None else term
+            term = kink_abs(r - x[k], P, self.kink_scale(k)) if term is None else term
             out = out + 0.5 * jumps[k] * term
         return out
 
@@ -141,7 +170,7 @@ class Group:
         e = self.elements.get("spring")
         if e is None or e.kind == "linear":
             return preload + P[_key(self.prefix, LINEAR_KEY["spring"])] * c
-        return e.curve.expression(c)
+        return e.curve.expression(c, P=P)
 
     def damper(self, v, P):
         """Damper force (N, positive resisting extension) at extension rate v."""
@@ -151,16 +180,17 @@ class Group:
         n = self.name("damper")
         if e.kind == "asymmetric":
             cr, cc = P[f"{n}.rebound"], P[f"{n}.compression"]
-            force = cr * ramp(v) - cc * ramp(-v)
-            if f"{n}.knee_velocity" in P:
-                vk = P[f"{n}.knee_velocity"]
-                force += ((P[f"{n}.rebound_high"] - cr) * ramp(v - vk)
-                          - (P[f"{n}.compression_high"] - cc) * ramp(-v - vk))
+            knee = P.get(f"{n}.knee_velocity")
+            scale = DAMPER_VELOCITY if knee is None else ca.fmin(knee, DAMPER_VELOCITY)
+            force = cr * ramp(v, P, scale) - cc * ramp(-v, P, scale)
+            if knee is not None:
+                force += ((P[f"{n}.rebound_high"] - cr) * ramp(v - knee, P, scale)
+                          - (P[f"{n}.compression_high"] - cc) * ramp(-v - knee, P, scale))
             return force
         rebound, compression = _split_at_zero(e.curve)
-        shared = {0.0: ca.fabs(v)}  # |v| serves both halves
-        return (P[f"{n}.rebound_scale"] * rebound.expression(v, absolute=shared)
-                - P[f"{n}.compression_scale"] * compression.expression(-v, absolute=shared))
+        shared = {0.0: kink_abs(v, P, min(rebound.kink_scale(0), compression.kink_scale(0)))}  # |v|: both halves
+        return (P[f"{n}.rebound_scale"] * rebound.expression(v, absolute=shared, P=P)
+                - P[f"{n}.compression_scale"] * compression.expression(-v, absolute=shared, P=P))
 
     def stop(self, role: str, c, P):
         """Bump-stop force (compression c) or rebound-stop force (extension −c), N, ≥ 0."""
@@ -168,7 +198,7 @@ class Group:
         if e is None:
             return ca.SX(0)
         q = c if role == "bump_stop" else -c
-        return e.curve.expression(q, P[f"{self.name(role)}.clearance_shift"])
+        return e.curve.expression(q, P[f"{self.name(role)}.clearance_shift"], P=P)
 
     def corner_force(self, c, P, preload):
         """Static force (N, compressive) of spring and stops at compression c."""
@@ -225,7 +255,7 @@ def _split_at_zero(curve: Curve) -> tuple[Curve, Curve]:
 
 
 # -- inverse of a monotone piecewise-linear function (static equilibrium) ------------------------
-def inverse(force, target, points):
+def inverse(force, target, points, refine: int = 0):
     """c with force(c) = target, for ``force`` a strictly increasing
     piecewise-linear function (callable on SX) with kinks only at ``points``
     (SX or floats, any order): exact and differentiable (CasADi SX).
@@ -234,7 +264,8 @@ def inverse(force, target, points):
     force <= target and the smallest with force > target; from its midpoint
     c_m one Newton step c_m + (target − force(c_m))/force'(c_m) is exact, and
     so are its derivatives (the result does not depend on c_m within the
-    segment)."""
+    segment). ``refine``: Newton steps more, for a smoothed model's rounded
+    kinks (:data:`SMOOTHING`), where one step is exact only outside them."""
     c = ca.SX.sym("c")
     slope = ca.jacobian(force(c), c)
     if not points:
@@ -251,4 +282,7 @@ def inverse(force, target, points):
         for b in points[1:]:
             first, last = ca.fmin(first, b), ca.fmax(last, b)
         mid = ca.if_else(lo <= -big, first - 1.0, ca.if_else(hi >= big, last + 1.0, 0.5 * (lo + hi)))
-    return mid + (target - force(mid)) / ca.substitute(slope, c, mid)
+    c_s = mid + (target - force(mid)) / ca.substitute(slope, c, mid)
+    for _ in range(refine):
+        c_s = c_s + (target - force(c_s)) / ca.substitute(slope, c, c_s)
+    return c_s

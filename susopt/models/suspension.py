@@ -37,7 +37,7 @@ import numpy as np
 
 from . import full_car, half_car, quarter_car
 from .base import GRAVITY, Model, Param, symbols
-from .elements import LINEAR_KEY, Group, inverse, ramp
+from .elements import LINEAR_KEY, SMOOTHING, Group, inverse, ramp
 from .kinematics import QUARTER, SEAT, Kinematics, axle_param, suffix
 
 NEWTON_STEPS = 4
@@ -49,15 +49,17 @@ LINEAR = {"quarter_car": quarter_car, "half_car": half_car, "full_car": full_car
 CORNERS = {"quarter_car": QUARTER, "half_car": half_car.CORNERS, "full_car": full_car.CORNERS}
 
 
-def build(kind: str, groups: list[Group], **options) -> Model:
+def build(kind: str, groups: list[Group], smoothing: bool = False, **options) -> Model:
     """The ``kind`` model (quarter_car | half_car | full_car) with the
     element ``groups`` (``susopt.models.elements.parse``); ``options`` as the
-    linear builder's (``seat``, ``delay``)."""
+    linear builder's (``seat``, ``delay``). ``smoothing``: the tuner's smoothed
+    twin, with the parameter :data:`susopt.models.elements.SMOOTHING` rounding
+    every kink (0: the exact model's numbers)."""
     linear = LINEAR[kind].build(**options)
     groups = {g.prefix: g for g in groups}
     kin = Kinematics(CORNERS[kind], pitch=kind != "quarter_car", roll=kind == "full_car",
                      seat=kind == "full_car" and "seat_mass" in linear.param_names)
-    params = _parameters(linear, groups, kin)
+    params = _parameters(linear, groups, kin, smoothing)
     p = symbols("p", [q.name for q in params])
     P = {q.name: p[i] for i, q in enumerate(params)}
     corners = _Corners(kind, kin, groups, P)
@@ -87,13 +89,16 @@ def build(kind: str, groups: list[Group], **options) -> Model:
                  corner_groups=tuple(c.axle for c in kin.corners))
 
 
-def _parameters(linear: Model, groups: dict[str, Group], kin: Kinematics) -> tuple[Param, ...]:
+def _parameters(linear: Model, groups: dict[str, Group], kin: Kinematics, smoothing: bool) -> tuple[Param, ...]:
     """The linear model's parameters without those the elements replace, the
-    elements' own, then the derived static equilibrium ``static.<coordinate>``."""
+    elements' own (and a smoothed model's rounding), then the derived static
+    equilibrium ``static.<coordinate>``."""
     replaced = {axle_param(g.prefix, LINEAR_KEY[r]) for g in groups.values() for r, e in g.elements.items()
                 if r in LINEAR_KEY and e.kind != "linear"}
     user = tuple(q for q in linear.params if q.name not in replaced)
     user += tuple(q for g in groups.values() for q in g.params)
+    if smoothing:
+        user += (Param(SMOOTHING, 0.0, "–", "kink rounding of the element curves (0: exact)", "nonnegative"),)
     return user + tuple(Param(f"static.{d.position}", 0.0, "rad" if d.position in ("pitch", "roll") else "m",
                               f"{d.position} at the static equilibrium, from the design position", "derived")
                         for d in kin.dofs)
@@ -124,7 +129,8 @@ class _Corners:
             damper = g.damper(-rate[i], P)
             kt, ct = P[axle_param(c.axle, "tire_stiffness")], P[axle_param(c.axle, "tire_damping")]
             contact = kt * (w[2 * i] - kin.wheel(qa, i)) + ct * (w[2 * i + 1] - kin.wheel(va, i))
-            tire = ramp(contact) if g.lift_off else contact  # max(0, ·), exact, SIMD-friendly
+            load = self.loads[i] + P[axle_param(c.axle, "unsprung_mass")] * GRAVITY  # static tyre load
+            tire = ramp(contact, P, load) if g.lift_off else contact  # max(0, ·), exact, SIMD-friendly
             F = spring + bump - rebound - damper + u[i]
             kinks.extend(g.kinks(ci, -rate[i], P) + ([contact] if g.lift_off else []))
             Q -= ca.jacobian(ci, q).T * F  # comp is linear in qa = q + qs
@@ -213,7 +219,8 @@ def _static(kind: str, corners: _Corners, p, q, u, w) -> ca.Function:
     wheels, bodies = [], []
     for i, c in enumerate(kin.corners):
         grp, L = corners.groups[c.axle], corners.loads[i]
-        comp = inverse(lambda s, grp=grp, L=L: grp.corner_force(s, P, L), L, grp.breakpoints(P))
+        comp = inverse(lambda s, grp=grp, L=L: grp.corner_force(s, P, L), L, grp.breakpoints(P),
+                       refine=NEWTON_STEPS if SMOOTHING in P else 0)
         zw = -(L + P[axle_param(c.axle, "unsprung_mass")] * g) / P[axle_param(c.axle, "tire_stiffness")]
         wheels.append(zw)
         bodies.append(zw - comp)
