@@ -26,8 +26,8 @@ from pathlib import Path
 from .errors import SusoptError, printable
 
 EXIT = {0: "done", 2: "bad usage, config, data or output folder (one line on stderr names the file and key)",
-        3: "a solver did not converge or its result is meaningless (the results are still written, "
-           "with the solver status)",
+        3: "not optimal: a solver did not converge (status not_converged) or no design meets the limits "
+           "(status infeasible); the results are still written, with the status and the solver's own",
         4: "the output folder is being written by another susopt run (named on stderr)",
         130: "interrupted (Ctrl-C); outputs are the previous set or untouched"}
 """Exit codes of every command."""
@@ -108,15 +108,20 @@ def _tune(config, out, args) -> int:
     from .errors import SolverError
     from .jobs.tune import tune
     result = tune(config, progress=lambda line: _err(f"susopt tune: {line}"))
-    result.save(out)
+    result.save(out)  # written whatever the status: exit 3 says it is not optimal
     summary = ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
-    if not result.feasible:
+    if result.status == "infeasible":
         broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
                   for m, c in result.constraints.items() if not c["satisfied"]]
-        raise SolverError(f"no start satisfies the constraints; best design found: {summary}; violated: "
-                          + "; ".join(broken) + f"; written to {out}", "infeasible")
-    _err(f"susopt tune: {result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "
-         f"{result.objective['tuned']:.6g}; wrote {out}")
+        raise SolverError(f"infeasible: no start satisfies the constraints; best design found: {summary}; "
+                          "violated: " + "; ".join(broken) + f" ({result.solver_status}); written to {out}",
+                          result.solver_status)
+    line = (f"{result.status}: {summary}; objective {result.objective['baseline']:.6g} -> "
+            f"{result.objective['tuned']:.6g} ({result.solver_status})")
+    if result.status == "not_converged":
+        raise SolverError(f"{line}; the best design meets the limits but its solve did not converge "
+                          f"([tune.solver] max_iter, tol); written to {out}", result.solver_status)
+    _err(f"susopt tune: {line}; wrote {out}")
     return 0
 
 

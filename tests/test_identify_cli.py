@@ -66,7 +66,7 @@ def test_real_excerpt_spencer_fit_and_validation(tmp_path):
     assert written == {"identified.json", "fit.csv", "validation.csv", "fit.png", "params.toml", "report.html",
                        "run.json"}
     doc = json.loads((out / "identified.json").read_text())
-    assert doc["status"] == "converged" and set(doc["parameters"]) == set(tables["identify"]["variables"])
+    assert doc["status"] == "optimal" and set(doc["parameters"]) == set(tables["identify"]["variables"])
     assert doc["units"]["parameters.c0a"] == "N s/m"
     params = tomllib.loads((out / "params.toml").read_text())
     assert params["model"]["params"]["c0a"] == pytest.approx(result.values["c0a"])
@@ -109,7 +109,7 @@ def test_no_convergence_exits_3_with_files(write_toml, run_cli, tmp_path):
     code, _, err = run_cli("identify", config)
     assert code == 3 and "did not converge" in err
     doc = json.loads((tmp_path / "out" / "identified.json").read_text())
-    assert doc["status"] == "not converged" and doc["parameters"]["c0_a"]["value"] > 0
+    assert doc["status"] == "not_converged" and doc["parameters"]["c0_a"]["value"] > 0
 
 
 def _write_csv(tmp_path, text, name="bad.csv"):

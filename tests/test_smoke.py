@@ -123,7 +123,7 @@ def test_identify_on_the_real_excerpt(run_cli, write_toml, tmp_path):
     code, _, err = run_cli("identify", write_toml(text))
     assert code == 0, err
     doc = json.loads((tmp_path / "out" / "identified.json").read_text())
-    assert doc["status"] == "converged"
+    assert doc["status"] == "optimal"
     for name in ["fit.csv", "validation.csv", "fit.png", "params.toml"]:
         assert (tmp_path / "out" / name).stat().st_size > 0, name
 

@@ -149,7 +149,7 @@ def identify(config) -> IdentifyResult:
     if cfg.system.damper:
         damper = _damper_table(cfg, problem, theta, values)
     wall = time.perf_counter() - began
-    status = "converged" if best.converged else "not converged"
+    status = "optimal" if best.converged else "not_converged"  # the status words of every command
     estimator = {"method": "Levenberg-Marquardt, exact forward-sensitivity Jacobian", "message": best.status,
                  "iterations": best.iterations, "evaluations": sum(r.evaluations for r in runs),
                  "starts": [{"ssr": r.ssr, "iterations": r.iterations, "converged": r.converged} for r in runs],

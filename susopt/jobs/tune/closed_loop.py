@@ -168,14 +168,14 @@ class ClosedLoopNLP(_nlp.TuningNLP):
     ``names``: entries ``theta.<param>`` of θ (:meth:`Controller.theta_layout`).
     """
 
-    def __init__(self, loop, names, lower, upper, metrics, scales, band, window=10, fine=None):
+    def __init__(self, loop, names, lower, upper, metrics, scales, band, window=10, fine=None, ipopt=None):
         self.loop = loop
         ctrl = loop.controller
         layout = ctrl.theta_layout()
         self._theta_names = tuple(f"theta.{k}" if np.prod(s) == 1 else f"theta.{k}[{i}]"
                                   for k, (sl, s) in layout.items() for i in range(sl.stop - sl.start))
         self._theta0 = ctrl.theta().copy()
-        super().__init__(loop.simulation, None, names, lower, upper, metrics, scales, band, window, fine)
+        super().__init__(loop.simulation, None, names, lower, upper, metrics, scales, band, window, fine, ipopt)
 
     def _parameter_names(self):
         return (*self.model.param_names, *self._theta_names)
@@ -222,6 +222,7 @@ class ClosedLoopProblem(TuningProblem):
         sim = Simulation(model, simulation.excitation, simulation.n_steps * simulation.dt, simulation.dt,
                          simulation.method, compile=False)
         super().__init__(sim, params, spec, band, file)
+        self.smoothing = ()  # the closed loop's NLP is on the exact plant (its switches are the law's too)
         controller = copy.copy(controller)  # rebound below; every attribute tuning changes is reassigned
         self.controller = controller
         self.loop = ClosedLoop(controller, sim, self.params)
@@ -276,12 +277,16 @@ class ClosedLoopProblem(TuningProblem):
             warnings.filterwarnings("ignore", "settling_time:", AccuracyWarning)  # never settles (NaN): ranked last
             return result.metrics(self.band), result.trajectory
 
+    def evaluate_many(self, Z) -> list[dict]:
+        """The metrics of the scaled designs ``Z``, one plain closed-loop run each."""
+        return [self.evaluate(self.design(z))[0] for z in Z]
+
     @property
     def nlp(self):
         if self._nlp is None:
             names = [f"theta.{v.key}" for v in self.vars.values()]
             self._nlp = ClosedLoopNLP(self.loop, names, self.lower, self.upper, self.metrics, self.scales,
-                                      self.band, window=self._window(), fine=self.fine)
+                                      self.band, window=self._window(), fine=self.fine, ipopt=self.ipopt)
         return self._nlp
 
     def _window(self) -> int:

@@ -93,16 +93,20 @@ class _Symbolic:
 def _context_function(simulation) -> ca.Function:
     """SX Function p -> (final, amplitude) of the primary displacement: the
     symbolic twin of :meth:`susopt.sim.simulation.Simulation.context` (so that the
-    settling band may depend on the design, e.g. an SDOF step response)."""
+    settling band may depend on the design, e.g. an SDOF step response),
+    from the model linearised at its equilibrium as there."""
     from ...excitation.roads import Step
     from ...sim.simulation import band_reference
     model, exc = simulation.model, simulation.excitation
     (name,) = model.roles["displacement"]
     row = model.output_index(name)
-    A = ca.jacobian(model.rhs, model.x)
-    L = ca.jacobian(model.rhs, model.w)
+    rest = ca.vertcat(model.x, model.u, model.w)  # the linearisation at the equilibrium (a nonlinear model's too)
+
+    def at_rest(e):
+        return ca.substitute(e, rest, ca.DM.zeros(rest.numel()))
+    A, L = at_rest(ca.jacobian(model.rhs, model.x)), at_rest(ca.jacobian(model.rhs, model.w))
     y = model.h(model.x, ca.DM.zeros(model.u.numel()), model.w, model.p)[row]
-    C, E = ca.jacobian(y, model.x), ca.jacobian(y, model.w)
+    C, E = at_rest(ca.jacobian(y, model.x)), at_rest(ca.jacobian(y, model.w))
 
     def steady(value):
         w = model.excitation_samples(Step(height=value, start=0.0), np.array([1e9]), model.defaults)[:, 0]
@@ -710,10 +714,6 @@ class TuningNLP:
             res = fn(sym.v, zero_z, zero_g, *data, sym.P, *extra)
             return list(res) if isinstance(res, (list, tuple)) else [res]
 
-        # γ enters linearly: the Lagrangian's Hessian lives in the z block
-        hess = ca.MX(n_v, n_v)
-        hess[:nz, :nz] = ca.hessian(lam_f * f + ca.dot(lam_g, g), sym.ez)[0]
-        hess = ca.triu(hess)
         fx, gx = at("fg", [f, g])
         v, P = sym.v, sym.P
         custom = {
@@ -721,8 +721,13 @@ class TuningNLP:
                                                                                   ca.gradient(f, sym.eg))])),
             "jac_g": ca.Function("jac_g", [v, P], at("jac_g", [g, ca.horzcat(ca.jacobian(g, sym.ez),
                                                                               ca.jacobian(g, sym.eg))])),
-            "hess_lag": ca.Function("hess_l", [v, P, lam_f, lam_g], at("hess_l", [hess], [lam_f, lam_g])),
         }
+        if (ipopt or {}).get("ipopt.hessian_approximation", "exact") == "exact":
+            # γ enters linearly: the Lagrangian's Hessian lives in the z block
+            hess = ca.MX(n_v, n_v)
+            hess[:nz, :nz] = ca.hessian(lam_f * f + ca.dot(lam_g, g), sym.ez)[0]
+            custom["hess_lag"] = ca.Function("hess_l", [v, P, lam_f, lam_g],
+                                             at("hess_l", [ca.triu(hess)], [lam_f, lam_g]))
         # bound_relax_factor 0: limits hold exactly in the re-simulation, not to 1e-8
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
                 "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 5, "ipopt.bound_relax_factor": 0.0,
@@ -733,6 +738,11 @@ class TuningNLP:
         # without settling time: start close to the start point (a start on a bound stays in its basin)
         self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
                                {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
+        self._warm = ca.nlpsol("tune_warm", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
+                               {**opts, "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                                "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                                "ipopt.warm_start_slack_bound_push": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9,
+                                "ipopt.mu_init": 1e-6})
 
     def covers(self, active) -> bool:
         """Whether every sample of the ``active`` masks (one dict per scenario,
@@ -780,7 +790,7 @@ class TuningNLP:
 
     # -- one solve ----------------------------------------------------------------
     def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None,
-              omega=None) -> dict:
+              omega=None, warm=None) -> dict:
         """One IPOPT run from the scaled point ``z0``.
 
         ``base_params``: the full parameter dict (non-design values used);
@@ -805,11 +815,17 @@ class TuningNLP:
         lbg, ubg = self._row_bounds(setting)
         P = self._parameter_values(bases, setting, omega)
         solver = self.solver if self.settling else self._near
-        res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P)
+        extra = {}
+        if warm is not None:
+            solver, x0 = self._warm, np.clip(warm["x"], lbx, ubx)
+            extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
+        res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P, **extra)
         stats = solver.stats()
-        z = np.clip(np.array(res["x"]).ravel()[:self.n_z], 0.0, 1.0)
+        x = np.array(res["x"]).ravel()
+        z = np.clip(x[:self.n_z], 0.0, 1.0)
         return {"z": z, "status": stats["return_status"], "iterations": int(stats["iter_count"]),
-                "success": bool(stats["success"]), "objective": float(res["f"])}
+                "success": bool(stats["success"]), "objective": float(res["f"]),
+                "warm": {"x": x, "lam_x": np.array(res["lam_x"]).ravel(), "lam_g": np.array(res["lam_g"]).ravel()}}
 
     def _variable_bounds(self, z0, setting):
         """(lbx, ubx, x0): z in [0, 1] from ``z0`` (clipped), each block's variable its own."""

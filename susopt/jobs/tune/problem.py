@@ -13,7 +13,9 @@ import numpy as np
 
 from ...errors import AccuracyWarning, ConfigError
 from ...metrics import registry as _metrics
+from ...models.elements import SMOOTHING as ROUNDING
 from . import nlp as _nlp
+from .scoring import Scorer, on_road
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Nelder_Mead_Converged")
 FEASIBILITY = 1e-6
@@ -26,6 +28,21 @@ ACTIVE_ROUNDS = 5
 """Peak metrics: at most this many IPOPT runs growing the active set of epigraph rows."""
 ACTIVE_LEVEL = 0.5
 """Peak metrics: local maxima of abs(y) above this fraction of the peak start in the active set."""
+
+SMOOTHING = (0.1, 0.01, 0.001, 0.0001)
+"""The homotopy of a model with kinks (tables, stops, lift-off): the NLP sees
+its smoothed twin (:func:`smoothed_simulation`) with the kink rounding σ
+(:data:`susopt.models.elements.SMOOTHING`) of each step in turn, each solve
+warm-started from the last; the last step's IPOPT status is the start's."""
+LIMIT_ROUNDS = 4
+"""Smoothed NLP: at most this many solves more at the last σ, each with the
+limits moved by the exact re-simulation's excess (the smoothed and the exact
+metrics differ by O(σ))."""
+LIMIT_NEAR = 1e-3
+"""Smoothed NLP: a limit the re-simulation meets with more room than this
+(relative) is not binding; one met with less is moved out to the limit."""
+LIMIT_MARGIN = 0.5
+"""A moved limit aims this fraction of :data:`FEASIBILITY` inside the exact one."""
 
 
 def _extrema(a):
@@ -45,16 +62,23 @@ def _model_params(params: dict) -> dict:
     return {k: v for k, v in params.items() if k not in _nlp.ROAD}
 
 
-def _on_road(simulation, overrides: dict):
-    """``simulation`` on its road with the keys ``overrides`` changed: a
-    shallow copy sharing the compiled rollout (building a Simulation costs
-    0.2 s, a run 1 ms), its disturbance cache emptied."""
-    import copy
-    import dataclasses
-    other = copy.copy(simulation)
-    other.excitation = dataclasses.replace(simulation.excitation, **overrides)
-    other._disturbance_cache = (None, None)
-    return other
+def smooths(model) -> bool:
+    """Whether ``model`` has kinked force elements the NLP smooths (a
+    nonlinear quarter, half or full car)."""
+    return bool(model.nonlinear and model.groups)
+
+
+def smoothed_simulation(simulation, model=None):
+    """``simulation``'s grid, road and method on the smoothed twin of its
+    model (``model``, else built: the same elements with the rounding
+    parameter, ``susopt.models.suspension.build(..., smoothing=True)``)."""
+    from ...models import suspension
+    from ...sim.simulation import Simulation
+    exact = simulation.model
+    if model is None:
+        model = suspension.build(exact.kind, list(exact.groups.values()), smoothing=True)
+        model.initial_state = exact.initial_state
+    return Simulation(model, simulation.excitation, float(simulation.t[-1]), simulation.dt, simulation.method)
 
 
 def _union(a: dict, b: dict) -> dict:
@@ -130,6 +154,22 @@ class TuningProblem:
         self.metrics = tuple(dict.fromkeys([*spec.objective, *spec.constraints,
                                             *([spec.pareto[0]] if spec.pareto else [])]))
         self._nlp = None
+        self.ipopt = spec.ipopt  # [tune.solver]
+        self.smoothing = SMOOTHING if smooths(self.model) else ()
+        self._twin = None  # the smoothed model, built with the NLP
+
+    def _nlp_simulation(self, simulation):
+        """The simulation the NLP rolls out: ``simulation`` itself, or on the
+        smoothed twin of the model (:data:`SMOOTHING`)."""
+        if not self.smoothing:
+            return simulation
+        twin = smoothed_simulation(simulation, self._twin)
+        self._twin = twin.model
+        return twin
+
+    def _nlp_params(self, params, sigma) -> dict:
+        """The parameter dict of one NLP solve: ``params`` (with the rounding ``sigma``)."""
+        return params if sigma is None else {**params, ROUNDING: sigma}
 
     def design(self, z) -> dict:
         return {**self.params, **dict(zip(self.names, self.lower + (self.upper - self.lower) * np.asarray(z)))}
@@ -140,11 +180,24 @@ class TuningProblem:
         metrics, computed with the same plain functions (faster for search)."""
         return self._run(self.sim, params, full)
 
+    def evaluate_many(self, Z) -> list[dict]:
+        """The problem's metrics of the scaled designs ``Z`` (n × n_z), as
+        :meth:`evaluate` gives them (equal to 1e-12), computed in batches
+        by the sweep kernel (:class:`susopt.jobs.tune.scoring.Scorer`)."""
+        return self._scorer(len(Z))(self.sim, self.params, self.names, self._values(Z))
+
+    def _values(self, Z) -> np.ndarray:
+        """The design variables' values (n × n_z) of the scaled designs ``Z``."""
+        return self.lower + (self.upper - self.lower) * np.atleast_2d(np.asarray(Z, float))
+
+    def _scorer(self, designs: int) -> Scorer:
+        return Scorer(self.sim, self.metrics, self.band, designs)
+
     def _run(self, simulation, params, full):
         import warnings
         road = {k.split(".", 1)[1]: v for k, v in params.items() if k in _nlp.ROAD}
         if road:  # a road key is a design variable
-            simulation, params = _on_road(simulation, road), _model_params(params)
+            simulation, params = on_road(simulation, road), _model_params(params)
         trajectory = simulation.run(params)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", "settling_time:", AccuracyWarning)  # never settles: ranked last
@@ -199,8 +252,9 @@ class TuningProblem:
     @property
     def nlp(self) -> _nlp.TuningNLP:
         if self._nlp is None:
-            self._nlp = _nlp.TuningNLP(self.sim, self.params, self.names, self.lower, self.upper, self.metrics,
-                                       self.scales, self.band, window=self._window(), fine=self.fine)
+            self._nlp = _nlp.TuningNLP(self._nlp_simulation(self.sim), self.params, self.names, self.lower,
+                                       self.upper, self.metrics, self.scales, self.band, window=self._window(),
+                                       fine=self.fine, ipopt=self.ipopt)
         return self._nlp
 
     def set_fine(self, trajectories, level: float = 0.5, widen: int = 10):
@@ -242,11 +296,57 @@ class TuningProblem:
         """Whether a peak of ``trajectory`` lies outside the active set."""
         return any(not mask[np.argmax(np.abs(trajectory.output(k)))] for k, mask in active.items())
 
-    def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None) -> dict:
         if not self.nlp.covers(active):  # rows for the grown active set: rebuild (rare)
             self.fine.update(_union({k: v for k, v in self.fine.items() if k != _nlp.SETTLING}, active))
             self._nlp = None
-        return self.nlp.solve(z, self.params, weights, limits, metrics, settle, active)
+        return self.nlp.solve(z, self._nlp_params(self.params, sigma), weights, limits, metrics, settle, active,
+                              warm=warm)
+
+    # -- limits of a smoothed NLP (overridden per scenario by ScenarioProblem) ---------------
+    def _nlp_limits(self, limits) -> dict:
+        """The limits as :meth:`_solve_nlp` takes them (metric -> upper limit)."""
+        return limits
+
+    def _moved_limits(self, nlp_limits, limits, metrics):
+        """The NLP's limits ``nlp_limits`` moved by the difference between
+        the re-simulated ``metrics`` and the exact ``limits`` (aiming
+        :data:`LIMIT_MARGIN` inside) where a limit is missed or met with less
+        than :data:`LIMIT_NEAR` but more than :data:`FEASIBILITY` room (a
+        binding limit the smoothed NLP holds too tightly); None when every
+        limit holds so (the exact metric within [1 − FEASIBILITY, 1] of its
+        limit, or further inside)."""
+        excess = {m: metrics[m] - lim * (1 - LIMIT_MARGIN * FEASIBILITY) for m, lim in limits.items()
+                  if not (lim * (1 - FEASIBILITY) <= metrics[m] <= lim or metrics[m] < lim * (1 - LIMIT_NEAR))}
+        if not excess or not all(np.isfinite(v) for v in excess.values()):
+            return None
+        return {m: lim - excess.get(m, 0.0) for m, lim in nlp_limits.items()}
+
+    def _local(self, z, weights, limits, metrics, settle, active, stats):
+        """One local solve from ``z``: the NLP (through the smoothing
+        homotopy :data:`SMOOTHING`, which ends early at the last σ solved when
+        a step does not converge; then at that σ with the limits moved until
+        the exact re-simulation meets them, :meth:`_moved_limits`); returns
+        (IPOPT's result, re-simulated metrics and trajectory). Each NLP run
+        is counted in ``stats``; the last one's status is the start's."""
+        res, last, nlp_limits = None, None, self._nlp_limits(limits)
+        for sigma in self.smoothing or (None,):
+            step = self._solve_nlp(z if res is None else res["z"], weights, nlp_limits, metrics, settle, active,
+                                   sigma, None if res is None else res["warm"])
+            _count(stats, step, sigma)
+            if res is not None and step["status"] not in CONVERGED:
+                stats["status"] = res["status"]  # the homotopy ends at the last σ solved
+                break
+            res, last = step, sigma
+        m_new, traj_new = self.evaluate(self.design(res["z"]))
+        for _ in range(LIMIT_ROUNDS if self.smoothing else 0):
+            nlp_limits = self._moved_limits(nlp_limits, limits, m_new)
+            if nlp_limits is None:
+                break
+            res = self._solve_nlp(res["z"], weights, nlp_limits, metrics, settle, active, last, res["warm"])
+            _count(stats, res, last, moved=True)
+            m_new, traj_new = self.evaluate(self.design(res["z"]))
+        return res, m_new, traj_new
 
     def _window(self) -> int:
         """Samples per coarse epigraph row: 0.4 of the shortest oscillation
@@ -258,14 +358,15 @@ class TuningProblem:
 
     def candidates(self) -> np.ndarray:
         """Scaled candidate designs: a grid for up to three variables, else
-        ``samples`` points of a seeded Latin hypercube (scipy.stats.qmc)."""
+        ``samples`` points of a seeded Latin hypercube (scipy.stats.qmc's
+        points, :func:`susopt.analysis.sampling.latin_hypercube`)."""
         n, count = len(self.names), self.spec.samples
         if n <= 3:
             q = max(2, int(round(count ** (1 / n))))
             axes = [np.linspace(0.0, 1.0, q)] * n
             return np.array(np.meshgrid(*axes, indexing="ij")).reshape(n, -1).T
-        from scipy.stats import qmc
-        return qmc.LatinHypercube(d=n, seed=0).random(count)
+        from ...analysis.sampling import latin_hypercube
+        return latin_hypercube(count, n, seed=0)
 
     def solve(self, z0, metrics0, trajectory0, weights, limits, known=()):
         """IPOPT from z0; the best re-simulated point and the run statistics.
@@ -280,18 +381,14 @@ class TuningProblem:
         one of the ``known`` results of earlier starts.
         """
         best = (z0, metrics0, trajectory0)
-        stats = {"status": "not run", "iterations": 0, "runs": 0}
+        stats = {"status": "not run", "iterations": 0, "runs": 0, **({"homotopy": []} if self.smoothing else {})}
 
         def attempt(settle):
             z, m, traj = best
             scaled = {k: w * self.scales[k] for k, w in weights.items()}  # NLP terms are metric/scale
             active = self._active(traj, self.fine)
             for _ in range(ACTIVE_ROUNDS):
-                res = self._solve_nlp(z, scaled, limits, m, settle, active)
-                stats["runs"] += 1
-                stats["iterations"] += res["iterations"]
-                stats["status"] = res["status"]
-                m_new, traj_new = self.evaluate(self.design(res["z"]))
+                res, m_new, traj_new = self._local(z, scaled, limits, m, settle, active, stats)
                 if not self._missed(active, traj_new):
                     break  # every re-simulated peak lies in the active set: the full problem's solution
                 active = self._active(traj_new, active)  # grown; solved again from the start
@@ -330,6 +427,17 @@ class TuningProblem:
         return best, stats
 
 
+def _count(stats: dict, res: dict, sigma, moved: bool = False) -> None:
+    """Add one NLP run ``res`` to the start's ``stats`` (its status is the
+    start's until the next run); a smoothed run also to ``stats["homotopy"]``."""
+    stats["runs"] += 1
+    stats["iterations"] += res["iterations"]
+    stats["status"] = res["status"]
+    if sigma is not None:
+        stats["homotopy"].append({"smoothing": sigma, "status": res["status"], "iterations": res["iterations"],
+                                  **({"limits_moved": True} if moved else {})})
+
+
 class ScenarioProblem(TuningProblem):
     """A tuning problem over several scenarios (``spec.scenarios``): each has
     its own parameter overrides, road and limits; the objective of a design
@@ -363,6 +471,14 @@ class ScenarioProblem(TuningProblem):
         for c in self.cases:
             values[c.name], trajectories[c.name] = self._run(self.sims[c.name], {**params, **c.params}, full)
         return values, trajectories
+
+    def evaluate_many(self, Z) -> list[dict]:
+        """Per design, scenario name -> the problem's metrics (batches of the
+        sweep kernel, one road per scenario)."""
+        scorer, values = self._scorer(len(Z)), self._values(Z)
+        each = {c.name: scorer(self.sims[c.name], {**self.params, **c.params}, self.names, values)
+                for c in self.cases}
+        return [{c.name: each[c.name][i] for c in self.cases} for i in range(len(values))]
 
     def scenario_objectives(self, metrics, weights=None) -> dict:
         weights = self.weights if weights is None else weights
@@ -405,22 +521,35 @@ class ScenarioProblem(TuningProblem):
     def _missed(self, active, trajectory) -> bool:
         return any(TuningProblem._missed(active[c.name], trajectory[c.name]) for c in self.cases)
 
-    def _solve_nlp(self, z, weights, limits, metrics, settle, active) -> dict:
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None) -> dict:
         names = [c.name for c in self.cases]
         if not self.nlp.covers([active[n] for n in names]):  # rows for the grown active set: rebuild (rare)
             self.fine = {n: _union(self.fine[n], active[n]) for n in names}
             self._nlp = None
-        bases = self.case_params(self.params)
-        return self.nlp.solve(z, [bases[n] for n in names], weights, [self.case_limits(limits)[n] for n in names],
-                              [metrics[n] for n in names], settle, [active[n] for n in names], self.omega)
+        bases = self.case_params(self._nlp_params(self.params, sigma))
+        return self.nlp.solve(z, [bases[n] for n in names], weights, [limits[n] for n in names],
+                              [metrics[n] for n in names], settle, [active[n] for n in names], self.omega,
+                              warm=warm)
+
+    def _nlp_limits(self, limits) -> dict:
+        """Scenario name -> its limits (what :meth:`_solve_nlp` takes)."""
+        return self.case_limits(limits)
+
+    def _moved_limits(self, nlp_limits, limits, metrics):
+        """Per scenario, as :meth:`TuningProblem._moved_limits` (scenario -> limits)."""
+        exact = self.case_limits(limits)
+        moved = {c: TuningProblem._moved_limits(self, nlp_limits[c], exact[c], metrics[c]) for c in exact}
+        if all(v is None for v in moved.values()):
+            return None
+        return {c: nlp_limits[c] if v is None else v for c, v in moved.items()}
 
     @property
     def nlp(self) -> _nlp.TuningNLP:
         if self._nlp is None:
             bases = self.case_params(self.params)
-            cases = [(self.sims[c.name], bases[c.name]) for c in self.cases]
+            cases = [(self._nlp_simulation(self.sims[c.name]), bases[c.name]) for c in self.cases]
             self._nlp = _nlp.TuningNLP(cases[0][0], cases[0][1], self.names, self.lower, self.upper, self.metrics,
                                        self.scales, self.band, window=self._window(),
                                        fine=[self.fine[c.name] for c in self.cases], scenarios=cases,
-                                       aggregate=self.spec.aggregate)
+                                       aggregate=self.spec.aggregate, ipopt=self.ipopt)
         return self._nlp

@@ -12,9 +12,14 @@ from .figures import comparison_figure, pareto_figure
 class TuneResult(Result):
     """What :func:`tune` returns: the numbers of ``result.json`` as attributes
     (:meth:`as_dict`), the baseline and tuned trajectories, the per-start
-    records and the Pareto front. Nothing is written until :meth:`save`."""
+    records and the Pareto front. Nothing is written until :meth:`save`.
+
+    ``status``: ``optimal``, ``infeasible`` or ``not_converged``
+    (:data:`susopt.jobs.tune.run.STATUSES`); ``solver_status``: the solver's
+    own status of the reported design's last solve (IPOPT's words)."""
 
     status: str
+    solver_status: str
     variables: dict
     baseline: dict
     tuned: dict
@@ -33,8 +38,8 @@ class TuneResult(Result):
         return all(c["satisfied"] for c in self.constraints.values())
 
     def as_dict(self) -> dict:
-        out = {k: getattr(self, k) for k in ("status", "variables", "baseline", "tuned", "objective",
-                                             "solver", "constraints", "starts")}
+        out = {k: getattr(self, k) for k in ("status", "solver_status", "variables", "baseline", "tuned",
+                                             "objective", "solver", "constraints", "starts")}
         if self.pareto is not None:
             out["pareto"] = self.pareto
         if self.scenarios is not None:

@@ -82,11 +82,12 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     feasible = excess <= FEASIBILITY
 
     pareto = _pareto(problem, z, tuned, search.Z, search.evaluated, say) if spec.pareto and feasible else None
-    status = "optimal" if feasible and records[best]["converged"] else ("feasible" if feasible else "infeasible")
+    status = status_of(feasible, records[best]["converged"])
     variables = {k: problem.design(z)[k] for k in problem.names}
     base_metrics, base_traj = search.baseline
     return TuneResult(
-        status=status, variables=variables, baseline=problem.summary(base_metrics), tuned=problem.summary(tuned),
+        status=status, solver_status=records[best]["status"], variables=variables,
+        baseline=problem.summary(base_metrics), tuned=problem.summary(tuned),
         objective={"baseline": problem.score(base_metrics)[0], "tuned": value,
                    "terms": {m: {"weight": w, "scale": problem.scales[m]} for m, w in spec.objective.items()}},
         solver={"name": problem.SOLVER, "formulation": problem.FORMULATION,
@@ -102,6 +103,20 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                        for k, traj in (("baseline", base_traj), ("tuned", tuned_traj))} if spec.scenarios
                       else {"baseline": base_traj, "tuned": tuned_traj}),
         figure_options=_figure_options(config, spec))
+
+
+STATUSES = ("optimal", "infeasible", "not_converged")
+"""``status`` of a tune (result.json, the CLI line, :attr:`TuneResult.status`):
+``optimal``: the reported design's local solve converged (its last NLP in
+IPOPT's optimal status, :data:`susopt.jobs.tune.problem.CONVERGED`) and its
+re-simulation meets every limit; ``infeasible``: it misses a limit;
+``not_converged``: it meets them but its solve did not converge (e.g. the
+iteration limit). ``solver_status`` keeps the solver's own words."""
+
+
+def status_of(feasible: bool, converged: bool) -> str:
+    """The :data:`STATUSES` entry of a design: feasible or not, its solve converged or not."""
+    return STATUSES[1] if not feasible else (STATUSES[0] if converged else STATUSES[2])
 
 
 def _problem(config, simulation, params, spec, band, controllers):
@@ -148,7 +163,7 @@ def _search(problem, spec, say, t_start: float) -> Search:
     fine samples."""
     baseline = problem.evaluate(problem.params, full=True)
     Z = problem.candidates()
-    evaluated = [problem.evaluate(problem.design(z))[0] for z in Z]  # metrics only: bounded memory
+    evaluated = problem.evaluate_many(Z)  # metrics only, through the sweep kernel
     problem.set_scales(baseline[0], evaluated)
     order = sorted(range(len(Z)), key=lambda i: problem.rank(evaluated[i]))
     chosen = []
@@ -178,7 +193,7 @@ def _local_runs(problem, search: Search, say):
         record = {"start": start, "variables": {k: problem.design(z)[k] for k in problem.names},
                   "objective": value, "max_violation": excess, "status": stats["status"],
                   "converged": stats["status"] in CONVERGED, "iterations": stats["iterations"],
-                  "runs": stats["runs"], **({"evaluations": stats["evaluations"]} if "evaluations" in stats else {}),
+                  "runs": stats["runs"], **{k: stats[k] for k in ("evaluations", "homotopy") if k in stats},
                   "wall_time": time.perf_counter() - t0}
         records.append(record)
         results.append((z, m, traj))

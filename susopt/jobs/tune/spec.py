@@ -49,7 +49,8 @@ TUNE = register(
         f"a seeded Latin hypercube): at least `starts`, at most {MAX_SAMPLES}, and samples x time steps within "
         "the search budget of 2e8"),
     Key("max_evaluations", "int", 60, doc="controller tuning, derivative-free: closed-loop runs per start",
-        check=interval(2, 100000, "between 2 and 100000")))
+        check=interval(2, 100000, "between 2 and 100000")),
+    Key("solver", "table", None, doc="IPOPT's settings ([tune.solver])"))
 register("tune.objective", "Objective terms: metric = weight.",
          entries=Key("<metric>", doc="weight of the metric's term ([Metrics](metrics.md); stationary metrics on "
                      "an ISO 8608 road)", check=_weight))
@@ -63,6 +64,21 @@ register("tune.constraints", "Upper limits: metric = limit, in the metric's unit
 register("tune.pareto", "A Pareto front of the objective against a second metric (epsilon constraints).",
          Key("metric", "str", doc="the second metric (not in the objective)"),
          Key("points", "int", 9, doc="points of the front", check=interval(2, 200, "between 2 and 200")))
+HESSIANS = {"exact": "exact", "limited-memory": "limited-memory"}
+"""``[tune.solver] hessian`` -> IPOPT's ``hessian_approximation``."""
+SOLVER = register(
+    "tune.solver", "IPOPT's settings for every local solve of the tune (each start, each step of the "
+    "smoothing homotopy).",
+    Key("max_iter", "int", 200, doc="IPOPT iterations per solve", check=interval(1, 100000, "between 1 and 100000")),
+    Key("tol", "float", 1e-9, doc="IPOPT's convergence tolerance (scaled NLP; the status `Solve_Succeeded`)",
+        check=interval(0.0, 1.0, "in (0, 1)", low_open=True, high_open=True)),
+    Key("acceptable_tol", "float", 1e-6, doc="IPOPT's acceptable tolerance (the status "
+        "`Solved_To_Acceptable_Level`, also optimal)", check=interval(0.0, 1.0, "in (0, 1)", low_open=True,
+                                                                  high_open=True)),
+    Key("hessian", "str", "exact", doc="the Hessian of the Lagrangian: exact (second-order sensitivities) or "
+        "limited-memory (IPOPT's L-BFGS)", choices=tuple(HESSIANS)),
+    Key("print_level", "int", 0, doc="IPOPT's log on stdout, 0 (none) to 12",
+        check=interval(0, 12, "between 0 and 12")))
 _scenarios.declare("tune", "One design case of the tune: its parameters, road and limits; limits of "
                    "[tune.constraints] hold in every case.",
                    Key("constraints", "table", None, schema="tune.constraints",
@@ -100,6 +116,14 @@ class Spec:
     max_evaluations: int = _default("max_evaluations")
     scenarios: tuple = ()
     aggregate: str = _default("aggregate")
+    solver: dict = field(default_factory=lambda: {k.name: k.default for k in SOLVER.keys})
+
+    @property
+    def ipopt(self) -> dict:
+        """The ``[tune.solver]`` settings as IPOPT options (CasADi's ``ipopt.`` names)."""
+        s = self.solver
+        return {"ipopt.max_iter": s["max_iter"], "ipopt.tol": s["tol"], "ipopt.acceptable_tol": s["acceptable_tol"],
+                "ipopt.hessian_approximation": HESSIANS[s["hessian"]], "ipopt.print_level": s["print_level"]}
 
 
 def section(config) -> Spec:
@@ -120,9 +144,18 @@ def parse(table, config) -> Spec:
     pareto = _pareto(table, objective, scenarios, metric_key)
     starts, samples = _search(table, config)
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
+    solver = _solver(table)
     table.finish()
     return Spec(objective, variables, constraints, pareto, starts, samples, controller, controller_variables,
-                evaluations, scenarios, aggregate)
+                evaluations, scenarios, aggregate, solver)
+
+
+def _solver(table) -> dict:
+    """The ``[tune.solver]`` settings (the schema's defaults where not given)."""
+    sub = TUNE.key("solver").read(table)
+    values = {key.name: key.read(sub) for key in SOLVER.keys}
+    sub.finish()
+    return values
 
 
 def _metric_checker(table, config):
@@ -340,11 +373,11 @@ def box_points(n: int) -> np.ndarray:
     every corner (beyond eight variables, 256 corners picked by a seeded Latin
     hypercube) and :data:`BOX_INTERIOR` interior points. The fastest modes of
     a box of masses, stiffnesses and dampings lie at its corners."""
-    from scipy.stats import qmc
+    from ...analysis.sampling import latin_hypercube  # scipy.stats.qmc's points, without importing it
     corners = np.array(np.meshgrid(*[[0.0, 1.0]] * n, indexing="ij")).reshape(n, -1).T
     if len(corners) > 256:
-        corners = np.round(qmc.LatinHypercube(d=n, seed=1).random(256))
-    return np.vstack([corners, qmc.LatinHypercube(d=n, seed=0).random(BOX_INTERIOR)])
+        corners = np.round(latin_hypercube(256, n, seed=1))
+    return np.vstack([corners, latin_hypercube(BOX_INTERIOR, n, seed=0)])
 
 
 def _check_box(sub, config, variables, where: str = ""):
