@@ -58,6 +58,10 @@ STATIONARY = tuple(_roles("variance"))
 largest output variance from the Lyapunov equation, exact derivatives by AD."""
 METRICS = tuple(PEAK) + tuple(RMS) + (SETTLING,)
 """Trajectory metrics the NLP formulates exactly (objective terms and upper limits)."""
+STEP_ITER = 40
+"""IPOPT iterations at most of an intermediate step of the smoothing homotopy
+(:data:`susopt.jobs.tune.problem.SMOOTHING`): it only warm-starts the next
+step; the last step has ``[tune.solver] max_iter``."""
 LOBE_MARGIN = 0.05
 """Settling-time objective: the lobe carrying the last band crossing stays
 outside the band by this fraction of the band (its crossing time has an
@@ -734,15 +738,34 @@ class TuningNLP:
                 "ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 200, "calc_lam_p": False,
                 "no_nlp_grad": True, "error_on_fail": False, "show_eval_warnings": False, **custom}
         opts.update(ipopt or {})
-        self.solver = ca.nlpsol("tune", "ipopt", {"x": v, "p": P, "f": fx, "g": gx}, opts)
+        self._problem = {"x": v, "p": P, "f": fx, "g": gx}
+        self._options = opts
+        self._made = {}
+        self.solver = self._solver("settle")
+
+    KINDS = {
+        "settle": {},
         # without settling time: start close to the start point (a start on a bound stays in its basin)
-        self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
-                               {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
-        self._warm = ca.nlpsol("tune_warm", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
-                               {**opts, "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
-                                "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
-                                "ipopt.warm_start_slack_bound_push": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9,
-                                "ipopt.mu_init": 1e-6})
+        "near": {"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
+        # from the last solve's primal and dual point (the homotopy's next step)
+        "warm": {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                 "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                 "ipopt.warm_start_slack_bound_push": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9,
+                 "ipopt.mu_init": 1e-6},
+    }
+    """IPOPT's options of each kind of solve, over the common ones."""
+
+    def _solver(self, kind: str, step: bool = False):
+        """The IPOPT solver of ``kind`` (:data:`KINDS`), made on first use;
+        ``step``: an intermediate homotopy step, at most :data:`STEP_ITER`
+        iterations (it only warm-starts the next)."""
+        key = (kind, step)
+        if key not in self._made:
+            opts = {**self._options, **self.KINDS[kind]}
+            if step:
+                opts["ipopt.max_iter"] = min(STEP_ITER, opts["ipopt.max_iter"])
+            self._made[key] = ca.nlpsol(f"tune_{kind}{'_step' if step else ''}", "ipopt", self._problem, opts)
+        return self._made[key]
 
     def covers(self, active) -> bool:
         """Whether every sample of the ``active`` masks (one dict per scenario,
@@ -790,7 +813,7 @@ class TuningNLP:
 
     # -- one solve ----------------------------------------------------------------
     def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None,
-              omega=None, warm=None) -> dict:
+              omega=None, warm=None, step=False) -> dict:
         """One IPOPT run from the scaled point ``z0``.
 
         ``base_params``: the full parameter dict (non-design values used);
@@ -804,8 +827,11 @@ class TuningNLP:
         bound; absent names: every sample), see
         :meth:`susopt.jobs.tune.problem.TuningProblem.solve`. With scenarios, ``base_params``,
         ``limits``, ``start_metrics`` and ``active`` are lists (one entry per
-        scenario) and ``omega`` the scenario weights of a mean.
-        Returns z, status, iterations, success.
+        scenario) and ``omega`` the scenario weights of a mean; ``warm``: the
+        ``warm`` entry of an earlier solve's result to start from (its primal
+        and dual point); ``step``: an intermediate homotopy step (at most
+        :data:`STEP_ITER` iterations). Returns z, status, iterations, success,
+        objective and warm.
         """
         many = isinstance(base_params, (list, tuple))
         bases, limits, starts, active = ((list(a) if many else [a]) for a in
@@ -814,10 +840,10 @@ class TuningNLP:
         lbx, ubx, x0 = self._variable_bounds(z0, setting)
         lbg, ubg = self._row_bounds(setting)
         P = self._parameter_values(bases, setting, omega)
-        solver = self.solver if self.settling else self._near
+        solver = self._solver("settle" if self.settling else "near", step)
         extra = {}
         if warm is not None:
-            solver, x0 = self._warm, np.clip(warm["x"], lbx, ubx)
+            solver, x0 = self._solver("warm", step), np.clip(warm["x"], lbx, ubx)
             extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
         res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P, **extra)
         stats = solver.stats()

@@ -29,11 +29,16 @@ ACTIVE_ROUNDS = 5
 ACTIVE_LEVEL = 0.5
 """Peak metrics: local maxima of abs(y) above this fraction of the peak start in the active set."""
 
-SMOOTHING = (0.1, 0.01, 0.001, 0.0001)
+SMOOTHING = (0.1, 0.01)
 """The homotopy of a model with kinks (tables, stops, lift-off): the NLP sees
 its smoothed twin (:func:`smoothed_simulation`) with the kink rounding σ
 (:data:`susopt.models.elements.SMOOTHING`) of each step in turn, each solve
-warm-started from the last; the last step's IPOPT status is the start's."""
+warm-started from the last; the last step's IPOPT status is the start's.
+The exact model itself (σ = 0) is not solved: its kinks make the NLP
+nonsmooth, where IPOPT stalls (dual infeasibility about 1e-3 for hundreds of
+iterations); the last σ rounds a damper kink over 1 mm/s (0.01 × 0.1 m/s), a
+stop's over 1 % of its first table segment, and the design it gives is
+re-simulated on the exact model (every reported metric, every limit)."""
 LIMIT_ROUNDS = 4
 """Smoothed NLP: at most this many solves more at the last σ, each with the
 limits moved by the exact re-simulation's excess (the smoothed and the exact
@@ -296,12 +301,12 @@ class TuningProblem:
         """Whether a peak of ``trajectory`` lies outside the active set."""
         return any(not mask[np.argmax(np.abs(trajectory.output(k)))] for k, mask in active.items())
 
-    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None) -> dict:
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None, step=False) -> dict:
         if not self.nlp.covers(active):  # rows for the grown active set: rebuild (rare)
             self.fine.update(_union({k: v for k, v in self.fine.items() if k != _nlp.SETTLING}, active))
             self._nlp = None
         return self.nlp.solve(z, self._nlp_params(self.params, sigma), weights, limits, metrics, settle, active,
-                              warm=warm)
+                              warm=warm, step=step)
 
     # -- limits of a smoothed NLP (overridden per scenario by ScenarioProblem) ---------------
     def _nlp_limits(self, limits) -> dict:
@@ -324,20 +329,19 @@ class TuningProblem:
 
     def _local(self, z, weights, limits, metrics, settle, active, stats):
         """One local solve from ``z``: the NLP (through the smoothing
-        homotopy :data:`SMOOTHING`, which ends early at the last σ solved when
-        a step does not converge; then at that σ with the limits moved until
-        the exact re-simulation meets them, :meth:`_moved_limits`); returns
-        (IPOPT's result, re-simulated metrics and trajectory). Each NLP run
-        is counted in ``stats``; the last one's status is the start's."""
-        res, last, nlp_limits = None, None, self._nlp_limits(limits)
-        for sigma in self.smoothing or (None,):
-            step = self._solve_nlp(z if res is None else res["z"], weights, nlp_limits, metrics, settle, active,
-                                   sigma, None if res is None else res["warm"])
-            _count(stats, step, sigma)
-            if res is not None and step["status"] not in CONVERGED:
-                stats["status"] = res["status"]  # the homotopy ends at the last σ solved
-                break
-            res, last = step, sigma
+        homotopy :data:`SMOOTHING`, each step warm-started from the last, the
+        intermediate ones at most :data:`susopt.jobs.tune.nlp.STEP_ITER`
+        iterations; then at the last σ with the limits moved until the exact
+        re-simulation meets them, :meth:`_moved_limits`); returns (IPOPT's
+        result, re-simulated metrics and trajectory). Each NLP run is counted
+        in ``stats``; the last one's status is the start's."""
+        res, nlp_limits = None, self._nlp_limits(limits)
+        steps = self.smoothing or (None,)
+        for k, sigma in enumerate(steps):
+            res = self._solve_nlp(z if res is None else res["z"], weights, nlp_limits, metrics, settle, active,
+                                  sigma, None if res is None else res["warm"], step=k < len(steps) - 1)
+            _count(stats, res, sigma)
+        last = steps[-1]
         m_new, traj_new = self.evaluate(self.design(res["z"]))
         for _ in range(LIMIT_ROUNDS if self.smoothing else 0):
             nlp_limits = self._moved_limits(nlp_limits, limits, m_new)
@@ -521,7 +525,7 @@ class ScenarioProblem(TuningProblem):
     def _missed(self, active, trajectory) -> bool:
         return any(TuningProblem._missed(active[c.name], trajectory[c.name]) for c in self.cases)
 
-    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None) -> dict:
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None, step=False) -> dict:
         names = [c.name for c in self.cases]
         if not self.nlp.covers([active[n] for n in names]):  # rows for the grown active set: rebuild (rare)
             self.fine = {n: _union(self.fine[n], active[n]) for n in names}
@@ -529,7 +533,7 @@ class ScenarioProblem(TuningProblem):
         bases = self.case_params(self._nlp_params(self.params, sigma))
         return self.nlp.solve(z, [bases[n] for n in names], weights, [limits[n] for n in names],
                               [metrics[n] for n in names], settle, [active[n] for n in names], self.omega,
-                              warm=warm)
+                              warm=warm, step=step)
 
     def _nlp_limits(self, limits) -> dict:
         """Scenario name -> its limits (what :meth:`_solve_nlp` takes)."""

@@ -95,6 +95,9 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                 "best_start": best + 1, "starts_run": len(records),
                 "starts_converged": sum(r["converged"] for r in records), "candidates": len(search.Z),
                 "search_time": search.time, "wall_time": time.perf_counter() - t_start,
+                **({"smoothing": list(problem.smoothing), "model": "smoothed NLP (kinks rounded, the last "
+                    f"smoothing {problem.smoothing[-1]:g}); every reported number re-simulated on the exact "
+                    "model"} if problem.smoothing else {}),
                 **(_controller_summary(problem, records) if spec.controller else {})},
         constraints=_constraints(problem, tuned), starts=records, pareto=pareto,
         units=_units(config, spec, variables, problem.summary(tuned)),
