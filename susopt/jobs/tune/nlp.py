@@ -755,16 +755,15 @@ class TuningNLP:
     }
     """IPOPT's options of each kind of solve, over the common ones."""
 
-    def _solver(self, kind: str, step: bool = False):
+    def _solver(self, kind: str, cap: int | None = None):
         """The IPOPT solver of ``kind`` (:data:`KINDS`), made on first use;
-        ``step``: an intermediate homotopy step, at most :data:`STEP_ITER`
-        iterations (it only warm-starts the next)."""
-        key = (kind, step)
+        ``cap``: at most this many iterations (``[tune.solver] max_iter`` if smaller)."""
+        key = (kind, cap)
         if key not in self._made:
             opts = {**self._options, **self.KINDS[kind]}
-            if step:
-                opts["ipopt.max_iter"] = min(STEP_ITER, opts["ipopt.max_iter"])
-            self._made[key] = ca.nlpsol(f"tune_{kind}{'_step' if step else ''}", "ipopt", self._problem, opts)
+            if cap is not None:
+                opts["ipopt.max_iter"] = min(cap, opts["ipopt.max_iter"])
+            self._made[key] = ca.nlpsol(f"tune_{kind}{cap or ''}", "ipopt", self._problem, opts)
         return self._made[key]
 
     def covers(self, active) -> bool:
@@ -813,7 +812,7 @@ class TuningNLP:
 
     # -- one solve ----------------------------------------------------------------
     def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None,
-              omega=None, warm=None, step=False) -> dict:
+              omega=None, warm=None, cap=None) -> dict:
         """One IPOPT run from the scaled point ``z0``.
 
         ``base_params``: the full parameter dict (non-design values used);
@@ -829,8 +828,8 @@ class TuningNLP:
         ``limits``, ``start_metrics`` and ``active`` are lists (one entry per
         scenario) and ``omega`` the scenario weights of a mean; ``warm``: the
         ``warm`` entry of an earlier solve's result to start from (its primal
-        and dual point); ``step``: an intermediate homotopy step (at most
-        :data:`STEP_ITER` iterations). Returns z, status, iterations, success,
+        and dual point); ``cap``: at most this many IPOPT iterations (an
+        intermediate homotopy step, a polish), else ``max_iter``. Returns z, status, iterations, success,
         objective and warm.
         """
         many = isinstance(base_params, (list, tuple))
@@ -840,10 +839,10 @@ class TuningNLP:
         lbx, ubx, x0 = self._variable_bounds(z0, setting)
         lbg, ubg = self._row_bounds(setting)
         P = self._parameter_values(bases, setting, omega)
-        solver = self._solver("settle" if self.settling else "near", step)
+        solver = self._solver("settle" if self.settling else "near", cap)
         extra = {}
-        if warm is not None:
-            solver, x0 = self._solver("warm", step), np.clip(warm["x"], lbx, ubx)
+        if warm is not None and len(warm["x"]) == len(x0) and len(warm["lam_g"]) == len(lbg):
+            solver, x0 = self._solver("warm", cap), np.clip(warm["x"], lbx, ubx)
             extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
         res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P, **extra)
         stats = solver.stats()

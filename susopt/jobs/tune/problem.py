@@ -39,6 +39,11 @@ nonsmooth, where IPOPT stalls (dual infeasibility about 1e-3 for hundreds of
 iterations); the last σ rounds a damper kink over 1 mm/s (0.01 × 0.1 m/s), a
 stop's over 1 % of its first table segment, and the design it gives is
 re-simulated on the exact model (every reported metric, every limit)."""
+POLISH_ITER = 15
+"""IPOPT iterations at most of the exact model's NLP from the smoothed
+optimum (:meth:`TuningProblem._polish`): where the kinks let it converge (a
+kink the optimum does not sit on) it ends in a few; where they do not, IPOPT
+would run to its limit (the smoothed optimum is kept)."""
 LIMIT_ROUNDS = 4
 """Smoothed NLP: at most this many solves more at the last σ, each with the
 limits moved by the exact re-simulation's excess (the smoothed and the exact
@@ -162,11 +167,13 @@ class TuningProblem:
         self.ipopt = spec.ipopt  # [tune.solver]
         self.smoothing = SMOOTHING if smooths(self.model) else ()
         self._twin = None  # the smoothed model, built with the NLP
+        self._polishing, self._spare = False, None  # the exact model's NLP while polishing, else kept aside
 
     def _nlp_simulation(self, simulation):
         """The simulation the NLP rolls out: ``simulation`` itself, or on the
-        smoothed twin of the model (:data:`SMOOTHING`)."""
-        if not self.smoothing:
+        smoothed twin of the model (:data:`SMOOTHING`); while polishing
+        (:meth:`_polish`) the exact one."""
+        if not self.smoothing or self._polishing:
             return simulation
         twin = smoothed_simulation(simulation, self._twin)
         self._twin = twin.model
@@ -301,12 +308,12 @@ class TuningProblem:
         """Whether a peak of ``trajectory`` lies outside the active set."""
         return any(not mask[np.argmax(np.abs(trajectory.output(k)))] for k, mask in active.items())
 
-    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None, step=False) -> dict:
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None, cap=None) -> dict:
         if not self.nlp.covers(active):  # rows for the grown active set: rebuild (rare)
             self.fine.update(_union({k: v for k, v in self.fine.items() if k != _nlp.SETTLING}, active))
             self._nlp = None
         return self.nlp.solve(z, self._nlp_params(self.params, sigma), weights, limits, metrics, settle, active,
-                              warm=warm, step=step)
+                              warm=warm, cap=cap)
 
     # -- limits of a smoothed NLP (overridden per scenario by ScenarioProblem) ---------------
     def _nlp_limits(self, limits) -> dict:
@@ -339,7 +346,8 @@ class TuningProblem:
         steps = self.smoothing or (None,)
         for k, sigma in enumerate(steps):
             res = self._solve_nlp(z if res is None else res["z"], weights, nlp_limits, metrics, settle, active,
-                                  sigma, None if res is None else res["warm"], step=k < len(steps) - 1)
+                                  sigma, None if res is None else res["warm"],
+                                  cap=_nlp.STEP_ITER if k < len(steps) - 1 else None)
             _count(stats, res, sigma)
         last = steps[-1]
         m_new, traj_new = self.evaluate(self.design(res["z"]))
@@ -350,7 +358,32 @@ class TuningProblem:
             res = self._solve_nlp(res["z"], weights, nlp_limits, metrics, settle, active, last, res["warm"])
             _count(stats, res, last, moved=True)
             m_new, traj_new = self.evaluate(self.design(res["z"]))
+        if self.smoothing:
+            res, m_new, traj_new = self._polish(res, m_new, traj_new, weights, limits, metrics, settle, active, stats)
         return res, m_new, traj_new
+
+    def _polish(self, res, m_smooth, traj_smooth, weights, limits, metrics, settle, active, stats):
+        """The smoothed optimum ``res`` polished on the exact model: at most
+        :data:`POLISH_ITER` IPOPT iterations of the exact NLP (its kinks as
+        they are) warm-started there. Kept when that solve converges and its
+        re-simulation ranks no worse; else the smoothed optimum stays (its
+        status the start's). Returns (result, metrics, trajectory)."""
+        self._nlp, self._spare, self._polishing = self._spare, self._nlp, True
+        try:
+            exact = self._solve_nlp(res["z"], weights, self._nlp_limits(limits), metrics, settle, active,
+                                    warm=res["warm"], cap=POLISH_ITER)
+        finally:
+            self._nlp, self._spare, self._polishing = self._spare, self._nlp, False
+        m_exact, traj_exact = self.evaluate(self.design(exact["z"]))
+        kept = exact["status"] in CONVERGED and self.rank(m_exact, limits=limits) <= self.rank(m_smooth, limits=limits)
+        stats["runs"] += 1
+        stats["iterations"] += exact["iterations"]
+        stats["homotopy"].append({"smoothing": 0.0, "status": exact["status"], "iterations": exact["iterations"],
+                                  "kept": bool(kept)})
+        if kept:
+            stats["status"] = exact["status"]
+            return exact, m_exact, traj_exact
+        return res, m_smooth, traj_smooth
 
     def _window(self) -> int:
         """Samples per coarse epigraph row: 0.4 of the shortest oscillation
@@ -525,7 +558,7 @@ class ScenarioProblem(TuningProblem):
     def _missed(self, active, trajectory) -> bool:
         return any(TuningProblem._missed(active[c.name], trajectory[c.name]) for c in self.cases)
 
-    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None, step=False) -> dict:
+    def _solve_nlp(self, z, weights, limits, metrics, settle, active, sigma=None, warm=None, cap=None) -> dict:
         names = [c.name for c in self.cases]
         if not self.nlp.covers([active[n] for n in names]):  # rows for the grown active set: rebuild (rare)
             self.fine = {n: _union(self.fine[n], active[n]) for n in names}
@@ -533,7 +566,7 @@ class ScenarioProblem(TuningProblem):
         bases = self.case_params(self._nlp_params(self.params, sigma))
         return self.nlp.solve(z, [bases[n] for n in names], weights, [limits[n] for n in names],
                               [metrics[n] for n in names], settle, [active[n] for n in names], self.omega,
-                              warm=warm, step=step)
+                              warm=warm, cap=cap)
 
     def _nlp_limits(self, limits) -> dict:
         """Scenario name -> its limits (what :meth:`_solve_nlp` takes)."""

@@ -95,9 +95,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
                 "best_start": best + 1, "starts_run": len(records),
                 "starts_converged": sum(r["converged"] for r in records), "candidates": len(search.Z),
                 "search_time": search.time, "wall_time": time.perf_counter() - t_start,
-                **({"smoothing": list(problem.smoothing), "model": "smoothed NLP (kinks rounded, the last "
-                    f"smoothing {problem.smoothing[-1]:g}); every reported number re-simulated on the exact "
-                    "model"} if problem.smoothing else {}),
+                **({"smoothing": list(problem.smoothing), "model": _nlp_model(problem, records[best])}
+                   if problem.smoothing else {}),
                 **(_controller_summary(problem, records) if spec.controller else {})},
         constraints=_constraints(problem, tuned), starts=records, pareto=pareto,
         units=_units(config, spec, variables, problem.summary(tuned)),
@@ -120,6 +119,15 @@ iteration limit). ``solver_status`` keeps the solver's own words."""
 def status_of(feasible: bool, converged: bool) -> str:
     """The :data:`STATUSES` entry of a design: feasible or not, its solve converged or not."""
     return STATUSES[1] if not feasible else (STATUSES[0] if converged else STATUSES[2])
+
+
+def _nlp_model(problem, record) -> str:
+    """What the reported design's last solve saw: the exact model (the
+    smoothed optimum polished there) or the smoothed twin."""
+    if record.get("homotopy") and record["homotopy"][-1].get("kept"):
+        return "exact model (the smoothed NLP's optimum polished on the exact model's NLP)"
+    return (f"smoothed NLP (kinks rounded, the last smoothing {problem.smoothing[-1]:g}; the exact model's NLP "
+            "does not converge there); every reported number re-simulated on the exact model")
 
 
 def _problem(config, simulation, params, spec, band, controllers):
