@@ -86,7 +86,7 @@ def _grid_best(path, spec, n):
 
 def _check_against_grid(path, spec, n):
     """The tune ends optimal from every start, on the smoothed NLP; its design
-    re-simulated on the exact model meets every limit and is no worse than
+    re-simulated on the exact model meets every limit (to 1e-9) and is no worse than
     the best grid design by more than 0.5 % (and not better than it by more
     than the grid's resolution allows: within 2 %)."""
     config = susopt.load(path)
@@ -96,7 +96,8 @@ def _check_against_grid(path, spec, n):
     assert result.solver["smoothing"][-1] > 0 and "exact model" in result.solver["model"]
     again = config.simulation().run({**config.params, **result.variables}).metrics()
     for m, limit in spec.get("constraints", {}).items():
-        assert again[m] <= limit and result.constraints[m]["value"] == again[m]
+        # IPOPT's constraint tolerance (a polished design): within 1e-9, as tests/test_nonlinear.py
+        assert again[m] <= limit * (1 + 1e-9) and result.constraints[m]["value"] == again[m]
     tuned = again[spec["objective"]]
     assert tuned == result.tuned[spec["objective"]]
     grid, _ = _grid_best(path, spec, n)
