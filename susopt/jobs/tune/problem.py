@@ -33,12 +33,13 @@ SMOOTHING = (0.1, 0.01)
 """The homotopy of a model with kinks (tables, stops, lift-off): the NLP sees
 its smoothed twin (:func:`smoothed_simulation`) with the kink rounding σ
 (:data:`susopt.models.elements.SMOOTHING`) of each step in turn, each solve
-warm-started from the last; the last step's IPOPT status is the start's.
-The exact model itself (σ = 0) is not solved: its kinks make the NLP
-nonsmooth, where IPOPT stalls (dual infeasibility about 1e-3 for hundreds of
-iterations); the last σ rounds a damper kink over 1 mm/s (0.01 × 0.1 m/s), a
-stop's over 1 % of its first table segment, and the design it gives is
-re-simulated on the exact model (every reported metric, every limit)."""
+warm-started from the last; the last step's IPOPT status is the start's
+unless the exact model's NLP then polishes the design (:data:`POLISH_ITER`).
+On the exact model alone the kinks make the NLP nonsmooth and IPOPT stalls
+(dual infeasibility about 1e-3 for hundreds of iterations); the last σ rounds
+a damper kink over 1 mm/s (0.01 × 0.1 m/s), a stop's over 1 % of its first
+table segment. Whatever NLP gave the design, it is re-simulated on the exact
+model (every reported metric, every limit)."""
 POLISH_ITER = 15
 """IPOPT iterations at most of the exact model's NLP from the smoothed
 optimum (:meth:`TuningProblem._polish`): where the kinks let it converge (a
