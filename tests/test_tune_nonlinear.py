@@ -149,6 +149,8 @@ max_iter = 1
     assert result["status"] == "not_converged" and result["solver_status"] == "Maximum_Iterations_Exceeded"
     assert result["starts"][0]["iterations"] == 1
     assert (tmp_path / "out" / "comparison.png").stat().st_size > 0
+    # the report's status badge: amber (the limits hold, the solve stopped short), not red
+    assert '<span class="badge warn">not_converged</span>' in (tmp_path / "out" / "report.html").read_text()
 
 
 def test_limited_memory_hessian_finds_the_same_design():

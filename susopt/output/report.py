@@ -358,6 +358,8 @@ def _status_kind(status) -> str:
     text = str(status).lower()
     if "infeasible" in text or "fail" in text:
         return "bad"
+    if text == "not_converged":  # the status words of every command: the limits hold, the solve stopped short
+        return "warn"
     if any(w in text for w in ("optimal", "converged", "solved", "succeeded")) and "not" not in text:
         return "good"
     return "warn" if any(w in text for w in ("feasible", "acceptable", "maximum")) else "bad"
