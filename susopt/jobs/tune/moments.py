@@ -276,6 +276,12 @@ class MomentsProblem(TuningProblem):
         values.update(self.term_values(trajectory, params))
         return values, trajectory
 
+    def evaluate_many(self, Z) -> list[dict]:
+        """The metrics and terms of the scaled designs ``Z``, one simulation of
+        the sensitivity model each (the sweep kernel streams plain metrics,
+        not the first-order moments of the terms)."""
+        return [self.evaluate(self.design(z))[0] for z in np.atleast_2d(np.asarray(Z, float))]
+
     def nominal(self, trajectory):
         """The plain model's trajectory at the same parameters (without the sensitivity columns)."""
         return self.plain.run(trajectory.params)

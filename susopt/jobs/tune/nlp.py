@@ -58,6 +58,10 @@ STATIONARY = tuple(_roles("variance"))
 largest output variance from the Lyapunov equation, exact derivatives by AD."""
 METRICS = tuple(PEAK) + tuple(RMS) + (SETTLING,)
 """Trajectory metrics the NLP formulates exactly (objective terms and upper limits)."""
+STEP_ITER = 40
+"""IPOPT iterations at most of an intermediate step of the smoothing homotopy
+(:data:`susopt.jobs.tune.problem.SMOOTHING`): it only warm-starts the next
+step; the last step has ``[tune.solver] max_iter``."""
 LOBE_MARGIN = 0.05
 """Settling-time objective: the lobe carrying the last band crossing stays
 outside the band by this fraction of the band (its crossing time has an
@@ -93,16 +97,20 @@ class _Symbolic:
 def _context_function(simulation) -> ca.Function:
     """SX Function p -> (final, amplitude) of the primary displacement: the
     symbolic twin of :meth:`susopt.sim.simulation.Simulation.context` (so that the
-    settling band may depend on the design, e.g. an SDOF step response)."""
+    settling band may depend on the design, e.g. an SDOF step response),
+    from the model linearised at its equilibrium as there."""
     from ...excitation.roads import Step
     from ...sim.simulation import band_reference
     model, exc = simulation.model, simulation.excitation
     (name,) = model.roles["displacement"]
     row = model.output_index(name)
-    A = ca.jacobian(model.rhs, model.x)
-    L = ca.jacobian(model.rhs, model.w)
+    rest = ca.vertcat(model.x, model.u, model.w)  # the linearisation at the equilibrium (a nonlinear model's too)
+
+    def at_rest(e):
+        return ca.substitute(e, rest, ca.DM.zeros(rest.numel()))
+    A, L = at_rest(ca.jacobian(model.rhs, model.x)), at_rest(ca.jacobian(model.rhs, model.w))
     y = model.h(model.x, ca.DM.zeros(model.u.numel()), model.w, model.p)[row]
-    C, E = ca.jacobian(y, model.x), ca.jacobian(y, model.w)
+    C, E = at_rest(ca.jacobian(y, model.x)), at_rest(ca.jacobian(y, model.w))
 
     def steady(value):
         w = model.excitation_samples(Step(height=value, start=0.0), np.array([1e9]), model.defaults)[:, 0]
@@ -721,10 +729,6 @@ class TuningNLP:
             res = fn(sym.v, zero_z, zero_g, *data, sym.P, *extra)
             return list(res) if isinstance(res, (list, tuple)) else [res]
 
-        # γ enters linearly: the Lagrangian's Hessian lives in the z block
-        hess = ca.MX(n_v, n_v)
-        hess[:nz, :nz] = ca.hessian(lam_f * f + ca.dot(lam_g, g), sym.ez)[0]
-        hess = ca.triu(hess)
         fx, gx = at("fg", [f, g])
         v, P = sym.v, sym.P
         custom = {
@@ -732,18 +736,46 @@ class TuningNLP:
                                                                                   ca.gradient(f, sym.eg))])),
             "jac_g": ca.Function("jac_g", [v, P], at("jac_g", [g, ca.horzcat(ca.jacobian(g, sym.ez),
                                                                               ca.jacobian(g, sym.eg))])),
-            "hess_lag": ca.Function("hess_l", [v, P, lam_f, lam_g], at("hess_l", [hess], [lam_f, lam_g])),
         }
+        if (ipopt or {}).get("ipopt.hessian_approximation", "exact") == "exact":
+            # γ enters linearly: the Lagrangian's Hessian lives in the z block
+            hess = ca.MX(n_v, n_v)
+            hess[:nz, :nz] = ca.hessian(lam_f * f + ca.dot(lam_g, g), sym.ez)[0]
+            custom["hess_lag"] = ca.Function("hess_l", [v, P, lam_f, lam_g],
+                                             at("hess_l", [ca.triu(hess)], [lam_f, lam_g]))
         # bound_relax_factor 0: limits hold exactly in the re-simulation, not to 1e-8
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
                 "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 5, "ipopt.bound_relax_factor": 0.0,
                 "ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 200, "calc_lam_p": False,
                 "no_nlp_grad": True, "error_on_fail": False, "show_eval_warnings": False, **custom}
         opts.update(ipopt or {})
-        self.solver = ca.nlpsol("tune", "ipopt", {"x": v, "p": P, "f": fx, "g": gx}, opts)
+        self._problem = {"x": v, "p": P, "f": fx, "g": gx}
+        self._options = opts
+        self._made = {}
+        self.solver = self._solver("settle")
+
+    KINDS = {
+        "settle": {},
         # without settling time: start close to the start point (a start on a bound stays in its basin)
-        self._near = ca.nlpsol("tune_near", "ipopt", {"x": v, "p": P, "f": fx, "g": gx},
-                               {**opts, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
+        "near": {"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
+        # from the last solve's primal and dual point (the homotopy's next step)
+        "warm": {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                 "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                 "ipopt.warm_start_slack_bound_push": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9,
+                 "ipopt.mu_init": 1e-6},
+    }
+    """IPOPT's options of each kind of solve, over the common ones."""
+
+    def _solver(self, kind: str, cap: int | None = None):
+        """The IPOPT solver of ``kind`` (:data:`KINDS`), made on first use;
+        ``cap``: at most this many iterations (``[tune.solver] max_iter`` if smaller)."""
+        key = (kind, cap)
+        if key not in self._made:
+            opts = {**self._options, **self.KINDS[kind]}
+            if cap is not None:
+                opts["ipopt.max_iter"] = min(cap, opts["ipopt.max_iter"])
+            self._made[key] = ca.nlpsol(f"tune_{kind}{cap or ''}", "ipopt", self._problem, opts)
+        return self._made[key]
 
     def covers(self, active) -> bool:
         """Whether every sample of the ``active`` masks (one dict per scenario,
@@ -793,7 +825,7 @@ class TuningNLP:
 
     # -- one solve ----------------------------------------------------------------
     def solve(self, z0, base_params, weights, limits, start_metrics, settle=None, active=None,
-              omega=None) -> dict:
+              omega=None, warm=None, cap=None) -> dict:
         """One IPOPT run from the scaled point ``z0``.
 
         ``base_params``: the full parameter dict (non-design values used);
@@ -807,8 +839,11 @@ class TuningNLP:
         bound; absent names: every sample), see
         :meth:`susopt.jobs.tune.problem.TuningProblem.solve`. With scenarios, ``base_params``,
         ``limits``, ``start_metrics`` and ``active`` are lists (one entry per
-        scenario) and ``omega`` the scenario weights of a mean.
-        Returns z, status, iterations, success.
+        scenario) and ``omega`` the scenario weights of a mean; ``warm``: the
+        ``warm`` entry of an earlier solve's result to start from (its primal
+        and dual point); ``cap``: at most this many IPOPT iterations (an
+        intermediate homotopy step, a polish), else ``max_iter``. Returns z, status, iterations, success,
+        objective and warm.
         """
         many = isinstance(base_params, (list, tuple))
         bases, limits, starts, active = ((list(a) if many else [a]) for a in
@@ -817,12 +852,18 @@ class TuningNLP:
         lbx, ubx, x0 = self._variable_bounds(z0, setting)
         lbg, ubg = self._row_bounds(setting)
         P = self._parameter_values(bases, setting, omega)
-        solver = self.solver if self.settling else self._near
-        res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P)
+        solver = self._solver("settle" if self.settling else "near", cap)
+        extra = {}
+        if warm is not None and len(warm["x"]) == len(x0) and len(warm["lam_g"]) == len(lbg):
+            solver, x0 = self._solver("warm", cap), np.clip(warm["x"], lbx, ubx)
+            extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
+        res = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=P, **extra)
         stats = solver.stats()
-        z = np.clip(np.array(res["x"]).ravel()[:self.n_z], 0.0, 1.0)
+        x = np.array(res["x"]).ravel()
+        z = np.clip(x[:self.n_z], 0.0, 1.0)
         return {"z": z, "status": stats["return_status"], "iterations": int(stats["iter_count"]),
-                "success": bool(stats["success"]), "objective": float(res["f"])}
+                "success": bool(stats["success"]), "objective": float(res["f"]),
+                "warm": {"x": x, "lam_x": np.array(res["lam_x"]).ravel(), "lam_g": np.array(res["lam_g"]).ravel()}}
 
     def _variable_bounds(self, z0, setting):
         """(lbx, ubx, x0): z in [0, 1] from ``z0`` (clipped), each block's variable its own."""
