@@ -132,7 +132,7 @@ def identify(config) -> IdentifyResult:
     damper = _damper_table(cfg, problem, theta, values) if cfg.system.damper else None
     wall = time.perf_counter() - began
     converged = best.converged
-    status = "converged" if converged else "not converged"
+    status = "optimal" if converged else "not_converged"  # the status words of every command
     estimator = {"method": "Levenberg-Marquardt, exact forward-sensitivity Jacobian", "message": best.status,
                  "iterations": best.iterations, "evaluations": sum(r.evaluations for r in runs),
                  "starts": [{"ssr": r.ssr, "iterations": r.iterations, "converged": r.converged} for r in runs],

@@ -139,9 +139,14 @@ class TuneResult(Result):
     (:meth:`as_dict`), the baseline and tuned trajectories, the per-start
     records and the Pareto front; under ``[tune.uncertainty]`` the
     ``uncertainty`` block (the Monte-Carlo check) and its ``samples``
-    (:class:`susopt.analysis.montecarlo.MonteCarlo`). Nothing is written until :meth:`save`."""
+    (:class:`susopt.analysis.montecarlo.MonteCarlo`). Nothing is written until :meth:`save`.
+
+    ``status``: ``optimal``, ``infeasible`` or ``not_converged``
+    (:data:`susopt.jobs.tune.run.STATUSES`); ``solver_status``: the solver's
+    own status of the reported design's last solve (IPOPT's words)."""
 
     status: str
+    solver_status: str
     variables: dict
     baseline: dict
     tuned: dict
@@ -172,8 +177,8 @@ class TuneResult(Result):
                 for m, c in chance.items() if not c["met"]]
 
     def as_dict(self) -> dict:
-        out = {k: getattr(self, k) for k in ("status", "variables", "baseline", "tuned", "objective",
-                                             "solver", "constraints", "starts")}
+        out = {k: getattr(self, k) for k in ("status", "solver_status", "variables", "baseline", "tuned",
+                                             "objective", "solver", "constraints", "starts")}
         if self.pareto is not None:
             out["pareto"] = self.pareto
         if self.scenarios is not None:
