@@ -13,6 +13,7 @@ import numpy as np
 
 from ...errors import AccuracyWarning, ConfigError
 from ...metrics import registry as _metrics
+from ...metrics.limits import Limit
 from ...models.elements import SMOOTHING as ROUNDING
 from . import nlp as _nlp
 from .scoring import Scorer, on_road
@@ -349,11 +350,22 @@ class TuningProblem:
         binding limit the smoothed NLP holds too tightly); None when every
         limit holds so (the exact metric within [1 − FEASIBILITY, 1] of its
         limit, or further inside)."""
-        excess = {m: metrics[m] - lim * (1 - LIMIT_MARGIN * FEASIBILITY) for m, lim in limits.items()
-                  if not (lim * (1 - FEASIBILITY) <= metrics[m] <= lim or metrics[m] < lim * (1 - LIMIT_NEAR))}
-        if not excess or not all(np.isfinite(v) for v in excess.values()):
+        shift = {}  # (metric, side) -> how far the NLP's limit moves (down for an upper, up for a lower limit)
+        for m, lim in limits.items():
+            v = metrics[m]
+            if lim.upper is not None:
+                u = lim.upper
+                if not (u * (1 - FEASIBILITY) <= v <= u or v < u * (1 - LIMIT_NEAR)):
+                    shift[m, "max"] = v - u * (1 - LIMIT_MARGIN * FEASIBILITY)
+            if lim.lower is not None:
+                low, a = lim.lower, abs(lim.lower) or 1.0
+                if not (low <= v <= low + FEASIBILITY * a or v > low + LIMIT_NEAR * a):
+                    shift[m, "min"] = low + LIMIT_MARGIN * FEASIBILITY * a - v
+        if not shift or not all(np.isfinite(v) for v in shift.values()):
             return None
-        return {m: lim - excess.get(m, 0.0) for m, lim in nlp_limits.items()}
+        return {m: Limit(None if lim.lower is None else lim.lower + shift.get((m, "min"), 0.0),
+                         None if lim.upper is None else lim.upper - shift.get((m, "max"), 0.0))
+                for m, lim in nlp_limits.items()}
 
     def _local(self, z, weights, limits, metrics, settle, active, stats):
         """One local solve from ``z``: the NLP (through the smoothing
