@@ -62,14 +62,17 @@ def _table(frame) -> None:
 # -- the adapters: load -> call -> save -> summary -----------------------------------------------
 
 def _simulate(config, out, args) -> int:
-    from .excitation.comfort import labels
     from .jobs.simulate import simulate
     result = simulate(config)
     result.save(out)
-    for key, value in result.metrics.items():
+    from .metrics import REGISTRY
+    shock = {k: v for k, v in result.report.items() if k in REGISTRY and k not in result.metrics}
+    for key, value in {**result.metrics, **shock}.items():  # shock: the MTVV and crest factor (metrics.json)
         _say(f"{key:>32s}: {value:.6g}")
-    for key, label in labels(result.metrics).items():
-        _say(f"{key:>32s}: {label}")
+    for key in ("comfort", "seat_comfort", "wheel_lift_off"):
+        if key in result.report:
+            value = result.report[key]
+            _say(f"{key:>32s}: {str(value).lower() if isinstance(value, bool) else value}")
     _err(f"wrote {out}: {', '.join(result.files)}")
     return 0
 
@@ -111,8 +114,9 @@ def _tune(config, out, args) -> int:
     result.save(out)  # written whatever the status: exit 3 says it is not optimal
     summary = ", ".join(f"{k} = {v:.6g}" for k, v in result.variables.items())
     if result.status == "infeasible":
-        broken = [f"{m} = {c['value']:.6g} > limit {c['limit']:.6g} (tune.constraints.{m})"
-                  for m, c in result.constraints.items() if not c["satisfied"]]
+        broken = [f"{m} = {c['value']:.6g} " + (f"> limit {c['limit']:.6g}" if "limit" in c and c["value"] > c["limit"]
+                                                 else f"< lower limit {c['lower_limit']:.6g}")
+                  + f" (tune.constraints.{m})" for m, c in result.constraints.items() if not c["satisfied"]]
         chance = result.unmet_chance()
         what = "no start satisfies the constraints" if broken else "the Monte-Carlo check does not meet a chance constraint"
         raise SolverError(f"infeasible: {what}; best design found: {summary}; violated: " + "; ".join(broken + chance)

@@ -187,12 +187,18 @@ def test_the_report_of_each_command_has_its_sections(folders, name):
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//|file:)""", html), "an external reference"
 
 
-def test_the_tuned_quarter_car_has_both_limits_active(folders):
-    """configs/quarter_car.toml: the tuned design sits on the travel and tyre-load limits."""
+def test_the_tuned_quarter_car_limits_are_marked_active_or_met(folders):
+    """configs/quarter_car.toml: the tuned design sits on the tyre-load limit (a lower limit)
+    and within the travel limit; the report marks each row so."""
     folder = folders["tune"]
     limits = json.loads((folder / "result.json").read_text())["constraints"]
-    assert all(abs(c["value"] - c["limit"]) <= report.ACTIVE * c["limit"] for c in limits.values())
-    assert parse(folder).rows["limits"] == ["", *["active"] * len(limits)]  # header row, then one per limit
+    tyre = limits["min_tire_load_ratio"]
+    assert abs(tyre["value"] - tyre["lower_limit"]) <= report.ACTIVE * tyre["lower_limit"]
+    travel = limits["max_compression_travel"]
+    assert travel["value"] < travel["limit"] * (1 - report.ACTIVE)
+    expected = ["active" if abs(c["value"] - c.get("limit", c.get("lower_limit"))) <= report.ACTIVE
+                * abs(c.get("limit", c.get("lower_limit"))) else "" for c in limits.values()]
+    assert parse(folder).rows["limits"] == ["", *expected]  # header row, then one per limit
 
 
 def test_sweep_report_lists_the_best_design_first(folders):
@@ -263,7 +269,7 @@ def test_warnings_of_the_run_reach_run_json_and_the_report(folders):
     assert any("lift off" in w["message"] and w["category"] == "PhysicsWarning" for w in run["warnings"])
     html = (folders["lift_off"] / report.REPORT).read_text()
     warnings_section = html.split('id="warnings"')[1].split("</section>")[0]
-    assert "PhysicsWarning: max_tire_load_ratio" in warnings_section
+    assert "PhysicsWarning: min_tire_load_ratio" in warnings_section
     sweep = (folders["sweep"] / report.REPORT).read_text().split('id="warnings"')[1].split("</section>")[0]
     assert "settling_time is NaN for 67 of 1,053 designs" in sweep  # read from sweep.json
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kernels import simd
+from ..metrics.limits import Limit
 from ..kernels.batch import Contexts, Kernel
 from ..kernels.streaming import Streams
 from ..metrics import registry as _metrics
@@ -97,7 +98,7 @@ class MonteCarlo:
     ``metrics``, and per design (e.g. ``"baseline"``, ``"tuned"``) the
     parameter values ``parameters[design]`` (samples × names) and metric
     values ``values[design]`` (samples × metrics); ``limits`` metric ->
-    upper limit, ``chance`` metric -> probability; ``first_order``: per
+    :class:`susopt.metrics.limits.Limit`, ``chance`` metric -> probability (of its upper limit); ``first_order``: per
     design the first-order moments (:func:`susopt.analysis.first_order.moments`)."""
 
     names: tuple
@@ -119,8 +120,7 @@ class MonteCarlo:
         """Per sample: every limit met (a NaN metric misses its limit)."""
         ok = np.ones(self.samples, bool)
         for metric, limit in self.limits.items():
-            with np.errstate(invalid="ignore"):
-                ok &= self.column(design, metric) <= limit
+            ok &= limit.holds(self.column(design, metric))
         return ok
 
     def summary(self, design: str) -> dict:
@@ -143,7 +143,7 @@ class MonteCarlo:
         """The fraction of samples with ``metric`` within its limit, its 95 %
         Wilson interval, the empirical ``probability``-quantile and whether the
         fraction reaches the probability."""
-        values, limit, p = self.column(design, metric), self.limits[metric], self.chance[metric]
+        values, limit, p = self.column(design, metric), self.limits[metric].upper, self.chance[metric]
         with np.errstate(invalid="ignore"):
             within = int(np.sum(values <= limit))
         finite = values[np.isfinite(values)]
@@ -178,8 +178,8 @@ def evaluate(simulation, model_params: dict, designs: dict, population, samples:
     design of ``designs`` (name -> parameter overrides of ``model_params``)
     on ``simulation``: the metric values of every sample, measured with the
     kernel (module doc), and the first-order moments of the smooth metrics
-    at each design. ``limits``: metric -> upper limit; ``chance``: metric ->
-    probability."""
+    at each design. ``limits``: metric -> :class:`susopt.metrics.limits.Limit`
+    (a number: an upper limit); ``chance``: metric -> probability (of an upper limit)."""
     from .first_order import moments
     xi = population.standard(samples, seed)
     evaluator = SampleEvaluator(simulation, metrics, band, len(xi))
@@ -193,4 +193,5 @@ def evaluate(simulation, model_params: dict, designs: dict, population, samples:
         P[:, columns] = parameters[name]
         values[name] = evaluator(model.complete(P), design)
         first[name] = moments(simulation, population, design, metrics)
-    return MonteCarlo(population.names, tuple(metrics), parameters, values, dict(limits), dict(chance), first)
+    limits = {m: v if isinstance(v, Limit) else Limit(upper=float(v)) for m, v in limits.items()}
+    return MonteCarlo(population.names, tuple(metrics), parameters, values, limits, dict(chance), first)

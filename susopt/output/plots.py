@@ -8,7 +8,7 @@ from __future__ import annotations
 UNITS = {"displacement": ("mm", 1e3), "travel": ("mm", 1e3), "acceleration": ("m/s²", 1.0),
          "tire_load_ratio": ("–", 1.0), "seat_acceleration": ("m/s²", 1.0)}
 TITLES = {"displacement": "displacement", "travel": "suspension travel",
-          "acceleration": "acceleration", "tire_load_ratio": "dynamic tyre load / static load",
+          "acceleration": "acceleration", "tire_load_ratio": "tyre load / static load",
           "seat_acceleration": "seat acceleration"}
 
 
@@ -118,7 +118,8 @@ def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = N
                notes: dict | None = None):
     """One panel per metric: the histogram of its samples for each design
     (``columns``: design -> metric -> values; one colour per design, the
-    same bins), its upper limit (``limits``: metric -> value) as a red
+    same bins), its limits (``limits``: metric -> upper limit, or an object
+    with ``lower`` and ``upper``, :class:`susopt.metrics.limits.Limit`) as red
     dotted line; ``units``: metric -> unit for the axis label; ``titles``:
     design -> legend text (default the design's name); ``notes``: metric ->
     text after its limit in the legend (a chance constraint's probability).
@@ -141,10 +142,13 @@ def histograms(columns: dict, limits: dict, units: dict, titles: dict | None = N
             lost = int(np.sum(~np.isfinite(v)))
             label = (titles or {}).get(d, d) + (f" ({lost} not finite)" if lost else "")
             ax.hist(v[np.isfinite(v)], bins=edges, alpha=0.55, color=f"C{i}", label=label)
-        if metric in limits:
-            note = (notes or {}).get(metric, "")
-            ax.axvline(limits[metric], color="tab:red", ls=":", lw=1.6,
-                       label=f"limit {limits[metric]:.4g}" + (f" ({note})" if note else ""))
+        bounds = [limits[metric]] if isinstance(limits.get(metric), (int, float)) else \
+            [b for b in (getattr(limits.get(metric), "lower", None), getattr(limits.get(metric), "upper", None))
+             if b is not None]
+        note = (notes or {}).get(metric, "")
+        for j, bound in enumerate(bounds):
+            ax.axvline(bound, color="tab:red", ls=":", lw=1.6,
+                       label=f"limit {bound:.4g}" + (f" ({note})" if note else "") if j == 0 else None)
         unit = units.get(metric, "")
         ax.set_xlabel(f"{pretty(metric)}" + (f" [{unit}]" if unit else ""))
         ax.set_ylabel("samples")

@@ -8,8 +8,11 @@
 
 from __future__ import annotations
 
+import warnings
+
 from ...config import budget, load
 from ...controllers import ClosedLoop, ClosedLoopRun, section
+from ...errors import PhysicsWarning
 from ...models import elements
 from .result import ControlResult
 
@@ -31,4 +34,12 @@ def control(config, controllers=None) -> ControlResult:
     config = load(config)
     runs = closed_loops(config, controllers)
     elements.warn_left_tables({run.controller.name: run.trajectory for run in runs})
-    return ControlResult(runs, config.band, config.name)
+    result = ControlResult(runs, config.band, config.name)
+    for note in result.worse:
+        warnings.warn(note, PhysicsWarning, stacklevel=2)
+    for name, lifted in result.summary()["wheel_lift_off"].items():
+        if lifted:
+            row = result.metrics.set_index("controller").loc[name]
+            warnings.warn(f"{name}: a wheel leaves the road (min_tire_load_ratio = {row['min_tire_load_ratio']:.3g})",
+                          PhysicsWarning, stacklevel=2)
+    return result

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...metrics import registry as _metrics
 from .spec import LIFT_OFF, ROAD
 
 LEVELS = {1: 5, 2: 3}
@@ -88,13 +89,20 @@ class ConditionStudy:
         return row
 
 
+def worst_of(spec, values: np.ndarray, axis: int) -> np.ndarray:
+    """The worst of ``values`` (... × metrics) along ``axis``, metric by metric:
+    the largest, the smallest of a minimum (``min_tire_load_ratio``); NaN if any is NaN."""
+    smallest = np.array([m in _metrics.REGISTRY and _metrics.REGISTRY[m].formula.sign < 0 for m in spec.metrics])
+    return np.where(smallest, values.min(axis=axis), values.max(axis=axis))
+
+
 def aggregate(spec, values: np.ndarray) -> np.ndarray:
     """Values (scenarios × ...) combined over the scenarios (the first axis):
-    ``worst`` the largest (NaN if any is NaN), ``mean`` the weighted mean."""
+    ``worst`` the worst (:func:`worst_of`), ``mean`` the weighted mean."""
     if len(values) == 1:
         return values[0]
     if spec.aggregate == "worst":
-        return values.max(axis=0)
+        return worst_of(spec, values, 0)
     w = np.array([s.weight for s in spec.scenarios])
     return np.tensordot(w / w.sum(), values, axes=1)
 
@@ -198,8 +206,8 @@ def _flags(spec, V):
     with np.errstate(invalid="ignore"):
         feasible = np.ones(V.shape[:-1], bool)
         for metric, limit in spec.constraints.items():
-            feasible &= V[..., spec.metrics.index(metric)] <= limit
-        lift = V[..., spec.metrics.index(LIFT_OFF)] > 1.0 if spec.lift_off else None
+            feasible &= limit.holds(V[..., spec.metrics.index(metric)])
+        lift = _metrics.lifts_off(V[..., spec.metrics.index(LIFT_OFF)]) if spec.lift_off else None
     return feasible, lift
 
 
@@ -239,7 +247,7 @@ def _robust(spec, study, aggregate) -> dict | None:
     """The best design over the worst condition: the scenario aggregate,
     then the worst level (NaN if any is NaN); feasible in every condition."""
     A = aggregate(study.values)  # designs × levels × metrics
-    worst = np.where(np.isnan(A).any(axis=1), np.nan, A.max(axis=1))
+    worst = np.where(np.isnan(A).any(axis=1), np.nan, worst_of(spec, A, 1))
     j = spec.metrics.index(spec.best)
     ok = study.feasible.all(axis=(0, 2)) & np.isfinite(worst[:, j])
     if not ok.any():

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...metrics.registry import LIFT_OFF
 from ...output import folder as io
 from .spec import ROAD
 
@@ -77,10 +78,11 @@ def _value(result, name: str, value: float) -> str:
 def _limits(result, metric: str):
     """(value, style, label) lines to draw on a metric's axis."""
     lines = []
-    if metric in result.spec.constraints:
-        lines.append((result.spec.constraints[metric], LIMIT_STYLE, "limit"))
-    if metric == "max_tire_load_ratio":
-        lines.append((1.0, LIFT_STYLE, "wheel lift-off"))
+    limit = result.spec.constraints.get(metric)
+    if limit is not None:
+        lines += [(value, LIMIT_STYLE, "limit") for value in (limit.lower, limit.upper) if value is not None]
+    if metric == LIFT_OFF:
+        lines.append((0.0, LIFT_STYLE, "wheel lift-off"))
     return lines
 
 
@@ -304,8 +306,8 @@ def _legend(fig, result, conditioned: bool, per_condition: bool = False):
         handles.append(Line2D([], [], **BEST_STYLE, label="best in this condition"))
     if result.spec.constraints:
         handles.append(Line2D([], [], **LIMIT_STYLE, label="limit"))
-    if "max_tire_load_ratio" in result.spec.metrics:
-        handles.append(Line2D([], [], **LIFT_STYLE, label="wheel lift-off (tyre-load ratio 1)"))
+    if LIFT_OFF in result.spec.metrics:
+        handles.append(Line2D([], [], **LIFT_STYLE, label="wheel lift-off (min tyre-load ratio 0)"))
     if handles:
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False,
                    bbox_to_anchor=(0.5, 0.0))

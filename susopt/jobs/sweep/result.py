@@ -17,7 +17,7 @@ class SweepResult(Result):
     """What :func:`sweep` computed, in memory; ``save(out)`` writes the CLI's files.
 
     ``table`` (designs × ``columns``): the variables, the metrics and the
-    flags ``wheel_lift_off`` (``max_tire_load_ratio`` > 1) and ``feasible``
+    flags ``wheel_lift_off`` (``min_tire_load_ratio`` <= 0) and ``feasible``
     (every [sweep.constraints] limit met), as in sweep.csv. ``best``: column
     -> value of the design with the smallest ``best_metric`` among the
     feasible ones (empty if none); ``nan``: metric -> number of designs with a
@@ -96,7 +96,8 @@ class SweepResult(Result):
                 "resumed_chunks": self.resumed_chunks, "computed": self.computed, "elapsed_s": self.elapsed,
                 "designs_per_s": self.rate, "workers": self.workers, "scheduler": self.scheduler,
                 "lanes": self.lanes, "columns": self.columns, "best_metric": spec.best,
-                "constraints": spec.constraints, "best": self.best or None, **self._conditions(), **counts,
+                "constraints": {m: limit.as_json() for m, limit in spec.constraints.items()},
+                "best": self.best or None, **self._conditions(), **counts,
                 "scenarios": [{"name": s.name, "weight": s.weight, "params": s.params, "road": s.road}
                               for s in spec.scenarios], "aggregate": spec.aggregate if spec.scenarios else None,
                 "nan": self.nan, "units": units}

@@ -65,13 +65,13 @@ class YieldResult(Result):
         if not self.spec.constraints:
             return f"{self.points} samples; no [sweep.constraints]: every sample counts (yield 1)"
         low, high = s["yield_ci95"]
-        limits = ", ".join(f"{m} <= {v:g}" for m, v in self.spec.constraints.items())
+        limits = ", ".join(f"{m} {v.text()}" for m, v in self.spec.constraints.items())
         return (f"yield {100 * s['yield']:.2f} % (95 % Wilson interval {100 * low:.2f} to {100 * high:.2f} %) of "
                 f"{self.points} samples meeting {limits}")
 
     def as_dict(self) -> dict:
         return {"name": self.name, "method": self.spec.method, **self.summary,
-                "constraints": self.spec.constraints, "population": self.spec.uncertainty.summary(),
+                "constraints": {m: v.as_json() for m, v in self.spec.constraints.items()}, "population": self.spec.uncertainty.summary(),
                 "elapsed": self.elapsed, "units": self.units}
 
     def to_frame(self):

@@ -43,11 +43,14 @@ KEYS = (
 
 _uncertainty.declare("tune", "Parameter spreads of the tune: the population a robust tune designs for and "
                      "that the Monte-Carlo check samples for the baseline and the tuned design.")
-register("tune.constraints.<metric>", "A chance constraint: P(metric <= max) >= probability over the "
+register("tune.constraints.<metric>", "A limit with a lower and/or upper side ({ min, max }), or a chance "
+         "constraint: P(metric <= max) >= probability over the "
          "[tune.uncertainty] population, tuned on mean + z sigma <= max (z the normal quantile of the probability, "
          "first order; with robust = worst: max held at every covering point) and verified by the Monte-Carlo "
          "check (not met: exit 3).",
-         Key("max", unit="the metric's", doc="upper limit", check=positive),
+         Key("min", "float", None, unit="the metric's", doc="lower limit (not with probability)"),
+         Key("max", "float", None, unit="the metric's", doc="upper limit (> 0, above min; required with "
+             "probability)", check=positive),
          Key("probability", doc="the probability the limit holds with", check=interval(
              0.5, 1, "in [0.5, 1)", high_open=True)))
 
@@ -108,12 +111,16 @@ def _chance(table: Table) -> dict:
         return {}
     constraints, chance = dict(raw), {}
     for metric, value in raw.items():
-        if not isinstance(value, dict):
+        if not isinstance(value, dict) or "probability" not in value:  # a number or { min, max }: a plain limit
             continue
         sub = Table(value, table.file, table.key(f"constraints.{metric}"), "tune.constraints.<metric>")
+        if "min" in value:
+            raise sub.error("min", "a chance constraint is an upper limit with its probability: { max, probability }")
         schema = SCHEMAS[sub.schema]
         chance[metric] = schema.key("probability").read(sub)
         constraints[metric] = schema.key("max").read(sub)
+        if constraints[metric] is None:
+            raise sub.error("max", "a chance constraint needs its upper limit max")
         sub.finish()
     if chance:
         table.data = {**table.data, "constraints": constraints}

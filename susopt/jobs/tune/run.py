@@ -25,16 +25,19 @@ limits and achieved values, the scenarios and a ``units`` map.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ...errors import PhysicsWarning
 from ...metrics import registry as _metrics
+from ...metrics.limits import Limit
 from ...models import elements
 from . import nlp as _nlp, robust as _robust
 from .problem import CONVERGED, FEASIBILITY, ScenarioProblem, TuningProblem
-from .result import TuneResult
+from .result import TuneResult, tuned_tables
 from .spec import Spec, parse, road_table, section
 
 
@@ -80,6 +83,7 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
     z, _, _ = results[best]
     tuned, tuned_traj = problem.evaluate(problem.design(z), full=True)
     elements.warn_left_tables(tuned_traj, "tuned design")
+    _warn_lift_off(problem.summary(tuned), _metrics.LIFT_OFF in spec.constraints)
     value, excess = problem.score(tuned)
     feasible = excess <= FEASIBILITY
 
@@ -106,6 +110,8 @@ def tune(config=None, *, simulation=None, params=None, spec: Spec | dict | None 
         constraints=_constraints(problem, tuned), starts=records, pareto=pareto,
         units=_units(config, spec, variables, problem.summary(tuned)),
         scenarios=_scenario_report(problem, base_metrics, tuned) if spec.scenarios else None,
+        tuned_config=(tuned_tables(config.source, problem.design(z), variables, f"{config.name}_tuned")
+                      if config.source is not None else None),
         trajectories=({f"{c.name}: {k}": traj[c.name] for c in spec.scenarios
                        for k, traj in (("baseline", base_traj), ("tuned", tuned_traj))} if spec.scenarios
                       else {"baseline": problem.nominal(base_traj), "tuned": problem.nominal(tuned_traj)}),
@@ -125,6 +131,17 @@ def _uncertainty(problem, spec, z, baseline, tuned):
     if hasattr(problem, "terms_report"):
         block["moments"] = problem.terms_report(baseline, tuned)
     return block, samples
+
+
+def _warn_lift_off(tuned: dict, limited: bool) -> None:
+    """A notice when the tuned design lifts a wheel off the road
+    (:func:`susopt.metrics.registry.wheel_lift_off`); ``limited``: the tune
+    already limits ``min_tire_load_ratio`` (else the notice says how)."""
+    if _metrics.wheel_lift_off(tuned):
+        hint = "" if limited else ("; limit it from below in [tune.constraints], e.g. "
+                                   "min_tire_load_ratio = { min = 0.2 }")
+        warnings.warn(f"the tuned design lifts a wheel off the road (min_tire_load_ratio = "
+                      f"{tuned[_metrics.LIFT_OFF]:.3g}){hint}", PhysicsWarning, stacklevel=3)
 
 
 STATUSES = ("optimal", "infeasible", "not_converged")
@@ -238,15 +255,15 @@ def _local_runs(problem, search: Search, say):
 
 
 def _constraints(problem, metrics) -> dict:
-    """Metric -> limit, achieved value and whether it holds; over scenarios,
-    in the scenario closest to (or furthest beyond) its limit, named."""
+    """Metric -> limit (``limit`` upper, ``lower_limit``), achieved value and
+    whether it holds; over scenarios, in the scenario closest to (or furthest
+    beyond) its limit, named."""
     cases = problem.case_limits(problem.spec.constraints) if problem.spec.scenarios else {None: problem.spec.constraints}
     out = {}
     for m in {k for lims in cases.values() for k in lims}:
         rows = [(metrics[c][m] if c is not None else metrics[m], lims[m], c) for c, lims in cases.items() if m in lims]
-        value, limit, case = max(rows, key=lambda r: r[0] / r[1])
-        out[m] = {"limit": limit, "value": value, "satisfied": bool(value <= limit * (1 + FEASIBILITY)),
-                  **({"scenario": case} if case is not None else {})}
+        value, limit, case = max(rows, key=lambda r: r[1].excess(r[0]))
+        out[m] = {**limit.report(value, FEASIBILITY), **({"scenario": case} if case is not None else {})}
     return out
 
 
@@ -258,8 +275,7 @@ def _scenario_report(problem, baseline, tuned) -> dict:
     return {c.name: {"weight": c.weight, "params": c.params, "road": road_table(c.excitation),
                      "baseline": baseline[c.name], "tuned": tuned[c.name],
                      "objective": {"baseline": base_j[c.name], "tuned": tuned_j[c.name]},
-                     "constraints": {m: {"limit": lim, "value": tuned[c.name][m],
-                                         "satisfied": bool(tuned[c.name][m] <= lim * (1 + FEASIBILITY))}
+                     "constraints": {m: lim.report(tuned[c.name][m], FEASIBILITY)
                                      for m, lim in limits[c.name].items()}}
             for c in problem.spec.scenarios}
 
@@ -328,7 +344,7 @@ def _pareto(problem: TuningProblem, z_opt, tuned, candidates, evaluated, say) ->
     front, z, status = [], z_opt, "tuned design"
     targets = np.linspace(tuned[metric], m_lo[metric], points)
     for k, eps in enumerate(targets):
-        target = {**limits, metric: float(eps)}
+        target = {**limits, metric: Limit(upper=float(eps))}
         if k == points - 1:
             z, m, status = z_lo, m_lo, "minimum of " + metric
         elif k > 0:

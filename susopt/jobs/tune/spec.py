@@ -14,6 +14,8 @@ from ...config.excitation import ROAD_SCHEMAS
 from ...config.model import flatten, param_problem, unknown_parameter
 from ...config.schema import SCHEMAS, Key, Table, interval, join_dotted, register
 from ...errors import hint
+from ...metrics import limits as _limits, registry as _metrics
+from ...metrics.limits import Limit
 from . import limits, nlp as _nlp, robust_spec as _robust
 
 AGGREGATES = ("worst", "mean")
@@ -29,17 +31,12 @@ def _weight(value):
     return None if value > 0 else f"weight must be > 0, got {value!r}"
 
 
-def _limit(value):
-    """> 0"""
-    return None if value > 0 else f"upper limit must be > 0, got {value!r}"
-
-
 TUNE = register(
     "tune", "`susopt tune`: the design variables, the objective and the limits ([Tuning](tune.md)).",
     Key("objective", "str|table", doc="a metric name, or a table metric = weight. Each term is divided by its "
         "value at the baseline design (the [model.params] values), so weights are unit-free"),
     Key("variables", "table", doc="the design variables and their bounds"),
-    Key("constraints", "table", None, doc="upper limits on metrics (in every scenario)"),
+    Key("constraints", "table", None, doc="limits on metrics (in every scenario)"),
     Key("pareto", "table", None, doc="an epsilon-constraint front against a second metric (not with scenarios)"),
     Key("scenarios", "array", None, doc="design cases, tuned at once"),
     Key("aggregate", "str", "mean", doc="with scenarios: minimise the largest scenario objective (worst) or "
@@ -60,9 +57,12 @@ register("tune.variables", "Design variables: name = [lower, upper], lower < upp
                      doc="a model parameter ([model.params], not one that moves the road input), `road.height` "
                      "(quoted or dotted), or a controller parameter \"controllers.<name>.<parameter>\" "
                      "([Control](guide/control.md))"))
-register("tune.constraints", "Upper limits: metric = limit, in the metric's unit.",
-         entries=Key("<metric>", "float|table", unit="the metric's", doc="upper limit on the metric, or a chance "
-                     "constraint { max = ..., probability = ... } under [tune.uncertainty]", check=_limit))
+register("tune.constraints", "Limits: metric = upper limit, or { min, max }, in the metric's unit.",
+         entries=Key("<metric>", "float|table", unit="the metric's", doc="upper limit on the metric (> 0), or a table { min = "
+                     "lower, max = upper } with either or both; the tuner holds upper limits on maxima, peaks, "
+                     "RMS values and times, lower limits on minima and on a single RMS or VDV "
+                     "([Metrics](metrics.md)); or a chance constraint { max = ..., probability = ... } under "
+                     "[tune.uncertainty]"))
 register("tune.pareto", "A Pareto front of the objective against a second metric (epsilon constraints).",
          Key("metric", "str", doc="the second metric (not in the objective)"),
          Key("points", "int", 9, doc="points of the front", check=interval(2, 200, "between 2 and 200")))
@@ -96,8 +96,8 @@ class Spec:
     """A validated ``[tune]`` table.
 
     ``objective``: metric -> weight; ``variables``: parameter -> (lower,
-    upper) in model units; ``constraints``: metric -> upper limit (metric
-    units); ``pareto``: (metric, points) or None; ``starts``: IPOPT runs;
+    upper) in model units; ``constraints``: metric ->
+    :class:`susopt.metrics.limits.Limit` (metric units); ``pareto``: (metric, points) or None; ``starts``: IPOPT runs;
     ``samples``: candidate designs of the coarse search. Controller tuning
     (:mod:`susopt.jobs.tune.closed_loop`): ``controller`` names the controller whose
     parameters ``controller_variables`` (full name -> ControllerVariable) are tuned;
@@ -145,7 +145,7 @@ def parse(table, config) -> Spec:
     _check_combinations(table, variables, objective, scenarios, controller)
     robust = _robust.parse(table, config, variables)
     ctable = TUNE.key("constraints").read(table)
-    constraints = {name: _read_limit(ctable, name, metric_key) for name in ctable.data}
+    constraints = {name: _read_limit(ctable, name, metric_key, config.model) for name in ctable.data}
     pareto = _pareto(table, objective, scenarios, metric_key)
     starts, samples = _search(table, config)
     evaluations = TUNE.key("max_evaluations").read(table) if controller else _default("max_evaluations")
@@ -198,24 +198,43 @@ def _objective(table, metric_key) -> dict:
     value = TUNE.key("objective").read(table)
     if isinstance(value, str):
         metric_key(table, "objective", value)
+        _minimised(table, "objective", value)
         return {value: 1.0}
     weight = SCHEMAS[value.schema].entries
     objective = {}
     for name in value.data:
         metric_key(value, name, name)
+        _minimised(value, name, name)
         objective[name] = weight.read(value, name=name)
     if not objective:
         raise table.error("objective", "needs at least one metric")
     return objective
 
 
-def _read_limit(ctable, name: str, metric_key) -> float:
-    """One upper limit of a ``constraints`` table (of ``[tune]`` or of a scenario)."""
+def _read_limit(ctable, name: str, metric_key, model) -> Limit:
+    """One limit of a ``constraints`` table (of ``[tune]`` or of a scenario):
+    a number (upper limit) or ``{ min, max }``, on a side the tuner holds
+    exactly (:func:`susopt.jobs.tune.nlp.limit_problem`)."""
     metric_key(ctable, name, name)
-    if isinstance(ctable.data.get(name), dict):
+    if isinstance(ctable.data.get(name), dict) and "probability" in ctable.data[name]:
         raise ctable.error(name, "a chance constraint { max, probability } belongs in [tune.constraints] "
-                           "(with [tune.uncertainty]); give a number here")
-    return SCHEMAS[ctable.schema].entries.read(ctable, name=name)
+                           "(with [tune.uncertainty]); give a limit without probability here")
+    ctable.used.add(name)
+    try:
+        limit = _limits.parse(ctable.data[name])
+    except ValueError as exc:
+        raise ctable.error(name, str(exc)) from None
+    problem = _nlp.limit_problem(model, name, limit) if name in _metrics.REGISTRY else None
+    if problem:
+        raise ctable.error(name, problem)
+    return limit
+
+
+def _minimised(tbl, key: str, name: str) -> None:
+    """Refuse a metric that cannot be minimised (a minimum) as an objective term or front metric."""
+    metric = _metrics.REGISTRY.get(name)
+    if metric is not None and metric.formula.not_minimised:
+        raise tbl.error(key, f"{name} {metric.formula.not_minimised}")
 
 
 def _variables(table, config) -> tuple[dict, str | None, dict]:
@@ -269,7 +288,7 @@ def _tune_scenarios(table, config, variables, metric_key) -> tuple:
     """The ``[[tune.scenarios]]`` (:func:`susopt.config.scenarios.parse`), each
     with its own limits, the integrator stable over the design box in each."""
     def limit(ctable, name):
-        return _read_limit(ctable, name, metric_key)
+        return _read_limit(ctable, name, metric_key, config.model)
 
     scenarios = _scenarios.parse(table, config, fixed=variables, limit=limit, most=MAX_SCENARIOS)
     box = {k: v for k, v in variables.items() if k in config.model.param_names}
@@ -309,6 +328,7 @@ def _pareto(table, objective, scenarios, metric_key) -> tuple | None:
     if metric in objective:
         raise sub.error("metric", f"{metric} is already in the objective; a front needs a second metric")
     metric_key(sub, "metric", metric)
+    _minimised(sub, "metric", metric)
     points = schema.key("points").read(sub)
     sub.finish()
     return metric, points
