@@ -153,6 +153,7 @@ def test_limit_tables_parse_hold_and_rank():
     assert limits.parse({"min": 0.2}).excess(0.1) == pytest.approx(0.5)  # (0.2 − 0.1) / 0.2
     assert limits.parse({"min": 0.0}).excess(-0.1) == pytest.approx(0.1)  # in the metric's unit at 0
     assert limits.Limit(upper=2.0).excess(3.0) == pytest.approx(0.5)
+    assert limits.Limit(upper=2.0).excess(float("nan")) == float("inf")  # NaN never meets a limit
     for bad, fragment in [({"min": 1.0, "max": 0.5}, "min < max"), ({"mni": 1.0}, "unknown key"),
                           (-1.0, "> 0"), ({}, "min and/or max"), ("x", "upper limit")]:
         with pytest.raises(ValueError, match=fragment):

@@ -36,9 +36,11 @@ class Limit:
         return tuple(s for s, v in zip(SIDES, (self.lower, self.upper)) if v is not None)
 
     def excess(self, value: float) -> float:
-        """Relative excess of ``value`` over the limit (module doc): <= 0 when it holds; NaN for NaN."""
+        """Relative excess of ``value`` over the limit (module doc): <= 0 when
+        it holds; infinite for NaN (a response that never settles, say, never
+        meets its limit, and ``max`` over excesses keeps it)."""
         if value != value:
-            return float("nan")
+            return math.inf
         parts = []
         if self.upper is not None:
             parts.append(value / self.upper - 1)
