@@ -9,6 +9,10 @@ from ...output import plots
 from . import nlp as _nlp
 
 
+TITLE_WIDTH = 100
+"""Characters per line of a figure title's list of metrics (it wraps between items)."""
+
+
 def _title(result) -> str:
     """Tuned variables, the objective baseline -> tuned and each limited metric."""
     def number(key, value):
@@ -25,7 +29,14 @@ def _title(result) -> str:
         bounds = [f"{word} {number(m, c[key])}" for word, key in (("lower limit", "lower_limit"), ("limit", "limit"))
                   if key in c]
         parts.append(f"{m.replace('_', ' ')} {number(m, c['value'])} ({', '.join(bounds)})")
-    return f"{result.status}: {design}\n" + "; ".join(parts)
+    lines = [parts[0]]
+    for part in parts[1:]:  # wrapped between parts, so a long list does not widen the figure
+        if len(lines[-1]) + len(part) > TITLE_WIDTH:
+            lines[-1] += ";"
+            lines.append(part)
+        else:
+            lines[-1] += f"; {part}"
+    return f"{result.status}: {design}\n" + "\n".join(lines)
 
 
 def _limit_lines(ax, role, limits):
