@@ -16,11 +16,8 @@ import pytest
 import susopt
 from susopt.config import load
 from susopt.excitation import comfort
-from susopt.metrics import forms, limits
-from susopt.metrics import registry as metrics
-
+from susopt.metrics import forms, limits, registry as metrics
 from susopt.models.base import GRAVITY as G
-
 
 # -- the ISO 2631-1 shock measures against closed forms and a plain loop ------------------------
 
@@ -123,8 +120,7 @@ def test_tyre_load_and_travel_metrics_from_the_outputs(write_toml, h):
 
 def test_sweep_records_the_on_request_metrics_as_single_runs(write_toml):
     """MTVV (a window of n squares in the kernel) and the crest factor, listed, equal single runs."""
-    from susopt.jobs.sweep import evaluate
-    from susopt.jobs.sweep import spec as sweep_spec
+    from susopt.jobs.sweep import evaluate, spec as sweep_spec
     keys = ["mtvv_weighted_acceleration", "crest_factor", "vdv_weighted_acceleration", "min_tire_load_ratio",
             "max_tire_load_ratio", "max_compression_travel", "max_extension_travel"]
     text = QC.format(k=25000.0, h=0.08) + ('\n[sweep]\nmethod = "lhs"\nsamples = 9\nseed = 2\n'

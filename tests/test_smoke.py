@@ -69,7 +69,11 @@ def test_tune_reaches_the_documented_optimum(run_cli, tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 0, name
     result = json.loads((tmp_path / "out" / "result.json").read_text())
     assert result["status"] == "optimal"
-    assert result["tuned"]["max_suspension_travel"] == pytest.approx(0.040, abs=2e-4)
+    # README and docs/guide/tune.md: 14319 N/m, 800 N s/m on the tyre-load limit, VDV 2.25 -> 1.91
+    assert result["tuned"]["min_tire_load_ratio"] == pytest.approx(0.3, abs=1e-6)
+    assert result["variables"]["spring_stiffness"] == pytest.approx(14319, rel=1e-3)
+    assert result["variables"]["damping"] == pytest.approx(800, rel=1e-3)
+    assert result["tuned"]["vdv_weighted_acceleration"] == pytest.approx(1.91, abs=5e-3)
 
 
 def test_sobol_sweep(run_cli, write_toml, tmp_path):

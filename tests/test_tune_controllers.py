@@ -18,12 +18,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from susopt.metrics.limits import Limit
-
 import susopt
 from susopt import cli
 from susopt.controllers import LQR, MPC, ClosedLoop, skyhook
 from susopt.jobs.tune import run as tuning, spec as tune_spec
+from susopt.metrics.limits import Limit
 
 SKYHOOK = "configs/tune_skyhook.toml"
 GAIN = "controllers.skyhook.gain"

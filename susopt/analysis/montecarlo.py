@@ -28,10 +28,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kernels import simd
-from ..metrics.limits import Limit
 from ..kernels.batch import Contexts, Kernel
 from ..kernels.streaming import Streams
 from ..metrics import registry as _metrics
+from ..metrics.limits import Limit
 from .uncertainty import describe, wilson
 
 

@@ -8,7 +8,6 @@ from ...metrics import registry as _metrics
 from ...output import plots
 from . import nlp as _nlp
 
-
 TITLE_WIDTH = 100
 """Characters per line of a figure title's list of metrics (it wraps between items)."""
 
