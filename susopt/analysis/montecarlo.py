@@ -57,29 +57,35 @@ class SampleEvaluator:
             self.kernel = Kernel(self.model, simulation.n_steps, simulation.method,
                                  Streams(self.model, self.time_keys, simulation.dt), threads, per_thread)
 
-    def __call__(self, P: np.ndarray, params: dict) -> np.ndarray:
+    def __call__(self, P: np.ndarray, params: dict, simulation=None) -> np.ndarray:
         """Metric values (n × keys) of the full parameter vectors ``P`` (n ×
         n_p, derived entries included); ``params``: the design's parameter
-        dict (the road input and the band's context are set from it)."""
+        dict (the road input and the band's context are set from it);
+        ``simulation``: the same model and grid on another road (default:
+        the simulation given at construction)."""
+        sim = self.sim if simulation is None else simulation
         out = np.empty((len(P), len(self.keys)))
         if self.kernel is not None:
-            out[:, [self.keys.index(k) for k in self.time_keys]] = self._time(P, params)
+            out[:, [self.keys.index(k) for k in self.time_keys]] = self._time(P, params, sim)
         stationary = [k for k in self.keys if is_stationary(k)]
         if stationary:
             from .stationary import batch
-            values = batch(self.model, self.sim.excitation, stationary, P)
+            values = batch(self.model, sim.excitation, stationary, P)
             for k in stationary:
                 out[:, self.keys.index(k)] = values[k]
         return out
 
-    def _time(self, P: np.ndarray, params: dict) -> np.ndarray:
-        """The time-domain metrics of ``P``, :attr:`kernel`'s capacity per call (the last padded)."""
-        kernel, model, sim = self.kernel, self.model, self.sim
+    def _time(self, P: np.ndarray, params: dict, sim) -> np.ndarray:
+        """The time-domain metrics of ``P`` on ``sim``'s road, :attr:`kernel`'s capacity per call (the last padded)."""
+        kernel, model = self.kernel, self.model
         streams, cap = kernel.streams, kernel.capacity
         kernel.set_disturbance(sim.disturbance(params), model.initial_state, sim.dt)
-        if self.contexts is None:  # the road input does not move with the parameters: one for every design
-            self.contexts = Contexts(model, sim.excitation, model.initial_state, cap, params)
-        contexts = self.contexts
+        if sim is not self.sim:  # another road: its own settling contexts
+            contexts = Contexts(model, sim.excitation, model.initial_state, cap, params)
+        else:  # the road input does not move with the parameters: one for every design
+            if self.contexts is None:
+                self.contexts = Contexts(model, sim.excitation, model.initial_state, cap, params)
+            contexts = self.contexts
         out = np.empty((len(P), len(self.time_keys)))
         for start in range(0, len(P), cap):
             part = P[start:start + cap]

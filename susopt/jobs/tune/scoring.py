@@ -9,17 +9,15 @@ definitions of a single :meth:`susopt.sim.simulation.Simulation.run` with
 :meth:`~susopt.sim.simulation.Trajectory.metrics`, equal to them to 1e-12
 (only the rounding of the sums differs), in milliseconds for the batch.
 Stationary metrics (no trajectory) come from the Lyapunov equation per design.
+The batch is :class:`susopt.analysis.montecarlo.SampleEvaluator`, the
+evaluator of the Monte-Carlo check; this module groups the designs by road.
 """
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-from ...kernels import simd
-from ...kernels.batch import Contexts, Kernel
-from ...kernels.streaming import Streams
+from ...analysis.montecarlo import SampleEvaluator
 from . import nlp as _nlp
 
 
@@ -41,16 +39,9 @@ class Scorer:
     the settling band (fraction of the reference)."""
 
     def __init__(self, simulation, keys, band: float, designs: int):
-        self.model, self.band = simulation.model, band
+        self.model = simulation.model
         self.keys = tuple(keys)
-        self.time_keys = [k for k in self.keys if k not in _nlp.STATIONARY]
-        self.kernel = None
-        if self.time_keys:
-            lanes = simd.LANES
-            threads = max(1, min(os.cpu_count() or 1, -(-designs // lanes)))
-            per_thread = lanes * -(-designs // (threads * lanes))
-            self.kernel = Kernel(self.model, simulation.n_steps, simulation.method,
-                                 Streams(self.model, self.time_keys, simulation.dt), threads, per_thread)
+        self.evaluator = SampleEvaluator(simulation, self.keys, band, designs)
 
     def __call__(self, simulation, params: dict, names, values) -> list[dict]:
         """Metric dicts of the designs ``values`` (n × len(names), values of
@@ -76,29 +67,4 @@ class Scorer:
 
     def _batch(self, sim, params: dict, P: np.ndarray) -> list[dict]:
         """Metric dicts of the full parameter vectors ``P`` on ``sim``'s road."""
-        columns = {}
-        if self.kernel is not None:
-            columns.update(zip(self.time_keys, self._time_metrics(sim, params, P).T))
-        for key in self.keys:
-            if key in _nlp.STATIONARY:
-                from ...analysis.stationary import metrics as stationary
-                columns[key] = np.array([stationary(self.model, dict(zip(self.model.param_names, p)),
-                                                    sim.excitation, [key])[key] for p in P])
-        return [{k: float(columns[k][i]) for k in self.keys} for i in range(len(P))]
-
-    def _time_metrics(self, sim, params: dict, P: np.ndarray) -> np.ndarray:
-        """The time-domain metrics (n × time keys) of ``P``, capacity designs per kernel call."""
-        kernel, model = self.kernel, self.model
-        streams, cap = kernel.streams, kernel.capacity
-        kernel.set_disturbance(sim.disturbance(params), model.initial_state, sim.dt)
-        contexts = Contexts(model, sim.excitation, model.initial_state, cap, params)
-        out = np.empty((len(P), len(self.time_keys)))
-        for start in range(0, len(P), cap):
-            part = P[start:start + cap]
-            n = len(part)
-            full = np.vstack([part, np.repeat(part[-1:], cap - n, axis=0)])
-            final, amplitude = contexts(full, n)
-            R = kernel(full, streams.context(final, amplitude, self.band), n)
-            out[start:start + n] = streams.finish(R[:n], sim.t, final[:n], amplitude[:n], sim.excitation.onset,
-                                                  self.band)
-        return out
+        return [dict(zip(self.keys, map(float, row))) for row in self.evaluator(P, params, sim)]
