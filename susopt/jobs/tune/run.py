@@ -260,7 +260,7 @@ def _constraints(problem, metrics) -> dict:
     beyond) its limit, named."""
     cases = problem.case_limits(problem.spec.constraints) if problem.spec.scenarios else {None: problem.spec.constraints}
     out = {}
-    for m in {k for lims in cases.values() for k in lims}:
+    for m in dict.fromkeys(k for lims in cases.values() for k in lims):  # the config's order, every run
         rows = [(metrics[c][m] if c is not None else metrics[m], lims[m], c) for c, lims in cases.items() if m in lims]
         value, limit, case = max(rows, key=lambda r: r[1].excess(r[0]))
         out[m] = {**limit.report(value, FEASIBILITY), **({"scenario": case} if case is not None else {})}
